@@ -1,0 +1,98 @@
+"""The store's :class:`~sim.episode.EpisodeSink`: writes an episode while it is played."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+
+from server.store.engine import StoreError
+from server.store.store import Store
+from sim.episode import EpisodeMeta, EpisodeStatus, Event, Frame, PhaseResult, frames_to_table
+
+DEFAULT_FLUSH_INTERVAL_S = 1.0
+"""Wall-clock seconds between flushes: a killed process loses at most this much of its episode."""
+
+
+class EpisodeWriter:
+    """Buffers frames and events and flushes them to the store at least every ``flush_interval_s``.
+
+    Each flush is one transaction that appends a compressed frame chunk, the new events and a
+    heartbeat, so a process killed mid-episode leaves everything up to its last flush. Frames must
+    arrive in order with consecutive ``frame_index`` starting at 0.
+    """
+
+    def __init__(
+        self,
+        store: Store,
+        flush_interval_s: float = DEFAULT_FLUSH_INTERVAL_S,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        if not flush_interval_s > 0:
+            raise ValueError(f"flush_interval_s: must be > 0 s, got {flush_interval_s}")
+        self.store = store
+        self.flush_interval_s = flush_interval_s
+        self._clock = clock
+        self._episode_id: str | None = None
+        self._frames: list[Frame] = []
+        self._events: list[Event] = []
+        self._next_frame = 0
+        self._next_event_seq = 0
+        self._last_flush = 0.0
+
+    @property
+    def episode_id(self) -> str | None:
+        """The id of the episode being written (None before :meth:`begin` or after :meth:`finish`)."""
+        return self._episode_id
+
+    def begin(self, meta: EpisodeMeta) -> None:
+        if self._episode_id is not None:
+            raise StoreError(f"episode {self._episode_id} is still open; finish it first")
+        self.store.begin_episode(meta)
+        self._episode_id = meta.episode_id
+        self._frames, self._events = [], []
+        self._next_frame = self._next_event_seq = 0
+        self._last_flush = self._clock()
+
+    def append_frames(self, frames: Sequence[Frame]) -> None:
+        self._require_open()
+        for frame in frames:
+            if not isinstance(frame, Frame):
+                raise TypeError(f"append_frames takes Frame records, got {type(frame).__name__}")
+            if frame.frame_index != self._next_frame:
+                raise ValueError(f"frame_index: expected {self._next_frame}, got {frame.frame_index}")
+            self._next_frame += 1
+        self._frames.extend(frames)
+        self._flush_if_due()
+
+    def append_events(self, events: Sequence[Event]) -> None:
+        self._require_open()
+        for event in events:
+            if not isinstance(event, Event):
+                raise TypeError(f"append_events takes Event records, got {type(event).__name__}")
+        self._events.extend(events)
+        self._flush_if_due()
+
+    def flush(self) -> None:
+        """Write everything buffered now (one transaction)."""
+        self._require_open()
+        if self._frames or self._events:
+            table = frames_to_table(self._frames) if self._frames else None
+            self.store.append(self._episode_id, table, self._events, self._next_event_seq)
+            self._next_event_seq += len(self._events)
+            self._frames, self._events = [], []
+        self._last_flush = self._clock()
+
+    def finish(
+        self, status: EpisodeStatus, results: Sequence[PhaseResult], reason: str | None = None
+    ) -> None:
+        self.flush()
+        self.store.finish_episode(self._episode_id, status, results, reason=reason)
+        self._episode_id = None
+
+    def _flush_if_due(self) -> None:
+        if self._clock() - self._last_flush >= self.flush_interval_s:
+            self.flush()
+
+    def _require_open(self) -> None:
+        if self._episode_id is None:
+            raise StoreError("no episode is open: call begin(meta) first")
