@@ -1,0 +1,1 @@
+"""Taichi SPH solver for the batter (no import of sim/, server/ or pybullet)."""

@@ -1,0 +1,1 @@
+"""Task outcome prediction: segmentation, HMM alignment, per-state classifiers, online detector."""

@@ -1,0 +1,1 @@
+"""The PyBullet kitchen: scene, hand, controller, tools, events, outcome, recorder."""
