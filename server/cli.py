@@ -12,10 +12,13 @@ import logging
 import sys
 from collections.abc import Callable, Sequence
 
-from server import cli_episodes
+from server import cli_episodes, cli_serve
 from server.store import StoreError
 
-_COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [cli_episodes.add_parser]
+_COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
+    cli_serve.add_parser,
+    cli_episodes.add_parser,
+]
 
 
 class UserError(Exception):

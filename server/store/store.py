@@ -376,6 +376,24 @@ class Store:
                 for row, name in rows
             ]
 
+    def dataset_counts(self) -> dict[str, dict[str, int]]:
+        """Per named dataset: episodes per status, and complete episodes per overall outcome."""
+        query = (
+            select(EpisodeRow.dataset, EpisodeRow.status, EpisodeRow.outcome, func.count())
+            .where(EpisodeRow.dataset != "")
+            .group_by(EpisodeRow.dataset, EpisodeRow.status, EpisodeRow.outcome)
+        )
+        counts: dict[str, dict[str, int]] = {}
+        with self.session() as session:
+            for dataset, status, outcome, n in session.execute(query):
+                entry = counts.setdefault(
+                    dataset, {s.value: 0 for s in EpisodeStatus} | {o.value: 0 for o in Outcome}
+                )
+                entry[status] += n
+                if status == EpisodeStatus.COMPLETE.value:
+                    entry[outcome] += n
+        return dict(sorted(counts.items()))
+
     def summary(self, episode_id: str) -> EpisodeSummary:
         """One episode's summary; :class:`EpisodeNotFoundError` if it is not there."""
         with self.session() as session:
