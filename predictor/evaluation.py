@@ -1,0 +1,193 @@
+"""Evaluation by grouped cross-validation: Table I and the metrics beyond it.
+
+The segments are split into folds by group (player style): every model — the scaler, the HMM, the
+choice of states, the detectors and the online detector's sigma and threshold — is trained on the
+other groups only, then run over each held-out segment. A segment is predicted failed when its
+score exceeds the threshold at any frame; its *episode score* is the maximum score over the
+segment (the ROC curve sweeps the threshold over it). Metrics (failure is the positive class):
+
+* the confusion matrix ``[[ok->ok, ok->fail], [fail->ok, fail->fail]]`` (the paper's Table I),
+  accuracy, balanced accuracy, failure precision / recall / F1, the false-alarm rate on successes;
+* ROC AUC of the episode scores (pooled over folds; each fold's scores are in the same units);
+* lead time of the detected failures: ``(failure frame - detection frame) / rate`` s, positive when
+  the alarm came before the failure event; earliness: the fraction of the segment elapsed at the alarm.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from sklearn.metrics import roc_auc_score
+
+from predictor.baselines import OracleBaseline, PrefixLikelihoodBaseline
+from predictor.detectors import group_folds
+from predictor.online import first_trigger
+from predictor.segmentation import SegmentRecord
+from predictor.training import OutcomePredictor
+
+PAPER_TABLE_I = np.array([[20, 6], [7, 12]])
+"""The paper's Table I (rows true success/fail, columns predicted success/fail): 71 % accuracy."""
+
+
+@dataclass
+class MethodResult:
+    """Per-segment results of one method over all outer folds (arrays of shape ``(n_segments,)``).
+
+    ``trigger_frame`` and ``failure_frame`` are -1 where there is none; ``scores`` keeps each
+    segment's per-frame scores (None for methods without them).
+    """
+
+    name: str
+    episode_ids: list[str]
+    y_true: np.ndarray
+    y_pred: np.ndarray
+    episode_score: np.ndarray
+    trigger_frame: np.ndarray
+    failure_frame: np.ndarray
+    n_frames: np.ndarray
+    rate_hz: float
+    fold: np.ndarray
+    scores: list[np.ndarray] | None = None
+    thresholds: list[float] = field(default_factory=list)
+
+
+def metrics(result: MethodResult) -> dict:
+    """The metrics of the module docstring as a JSON-able dict."""
+    y, p = result.y_true.astype(bool), result.y_pred.astype(bool)
+    tn, fp = int((~y & ~p).sum()), int((~y & p).sum())
+    fn, tp = int((y & ~p).sum()), int((y & p).sum())
+    n_ok, n_fail = tn + fp, fn + tp
+    recall = tp / n_fail if n_fail else float("nan")
+    tnr = tn / n_ok if n_ok else float("nan")
+    precision = tp / (tp + fp) if tp + fp else float("nan")
+    f1 = 2 * precision * recall / (precision + recall) if tp else 0.0
+    scores = np.nan_to_num(result.episode_score, nan=0.0, posinf=1e300, neginf=-1e300)
+    auc = float(roc_auc_score(y, scores)) if 0 < n_fail < len(y) else float("nan")
+    detected = y & p & (result.trigger_frame >= 0)
+    known = detected & (result.failure_frame >= 0)
+    lead = (result.failure_frame[known] - result.trigger_frame[known]) / result.rate_hz
+    earliness = result.trigger_frame[detected] / result.n_frames[detected]
+    return {
+        "confusion": [[tn, fp], [fn, tp]],
+        "n_segments": len(y),
+        "accuracy": (tn + tp) / len(y),
+        "balanced_accuracy": 0.5 * (recall + tnr),
+        "failure_precision": precision,
+        "failure_recall": recall,
+        "failure_f1": f1,
+        "false_alarm_rate": fp / n_ok if n_ok else float("nan"),
+        "roc_auc": auc,
+        "lead_time_s": lead.tolist(),
+        "median_lead_time_s": float(np.median(lead)) if lead.size else float("nan"),
+        "detected_before_failure": float((lead > 0).mean()) if lead.size else float("nan"),
+        "median_earliness": float(np.median(earliness)) if earliness.size else float("nan"),
+    }
+
+
+def _empty(name: str, segments: Sequence[SegmentRecord], folds) -> MethodResult:
+    n = len(segments)
+    fold = np.zeros(n, dtype=np.int64)
+    for k, (_, test) in enumerate(folds):
+        fold[test] = k
+    return MethodResult(
+        name=name,
+        episode_ids=[s.episode_id for s in segments],
+        y_true=np.array([s.failed for s in segments]),
+        y_pred=np.zeros(n, dtype=bool),
+        episode_score=np.zeros(n),
+        trigger_frame=np.full(n, -1, dtype=np.int64),
+        failure_frame=np.array([-1 if s.failure_frame is None else s.failure_frame for s in segments]),
+        n_frames=np.array([s.n_frames for s in segments]),
+        rate_hz=segments[0].rate_hz,
+        fold=fold,
+        scores=[np.zeros(0)] * n,
+    )
+
+
+def _record(result: MethodResult, i: int, scores: np.ndarray, threshold: float) -> None:
+    trigger = first_trigger(scores, threshold)
+    result.scores[i] = scores
+    result.episode_score[i] = scores.max()
+    result.trigger_frame[i] = -1 if trigger is None else trigger
+    result.y_pred[i] = trigger is not None
+
+
+@dataclass
+class Evaluation:
+    """The outer cross-validation of the predictor and its baselines (``methods`` by name)."""
+
+    phase: str
+    methods: dict[str, MethodResult]
+    n_folds: int
+    groups: list[str]
+    notes: list[str] = field(default_factory=list)
+
+    def metrics(self) -> dict[str, dict]:
+        return {name: metrics(result) for name, result in self.methods.items()}
+
+
+def cross_validate(
+    segments: Sequence[SegmentRecord],
+    params: dict | None = None,
+    n_splits: int = 5,
+    baselines: bool = True,
+    progress: Callable[[str], None] | None = None,
+) -> Evaluation:
+    """Grouped outer cross-validation of ``OutcomePredictor(**params)`` and (``baselines``) of the
+    no-HMM detectors, the prefix log-likelihood and the oracle on ``player_params``."""
+    params = dict(params or {})
+    if len(segments) == 0:
+        raise ValueError("no segments to evaluate")
+    groups = np.array([s.group for s in segments], dtype=object)
+    if len(set(groups.tolist())) < 3:
+        raise ValueError(
+            f"grouped evaluation needs >= 3 groups (player styles) so that each training fold keeps 2, "
+            f"got {sorted(set(groups.tolist()))}"
+        )
+    folds = group_folds(groups, n_splits)
+    names = ["hmm_detector"] + (["no_hmm", "prefix_loglik", "oracle"] if baselines else [])
+    results = {name: _empty(name, segments, folds) for name in names}
+    notes: list[str] = []
+    for k, (train, test) in enumerate(folds):
+        train_segs = [segments[i] for i in train]
+        test_segs = [segments[i] for i in test]
+        if progress:
+            progress(f"fold {k + 1}/{len(folds)}: {len(train_segs)} training, {len(test_segs)} test segments")
+        model = OutcomePredictor(**params).fit(train_segs)
+        results["hmm_detector"].thresholds.append(model.threshold_)
+        for i, seg in zip(test, test_segs, strict=True):
+            _record(results["hmm_detector"], i, model.score(seg), model.threshold_)
+        if not baselines:
+            continue
+        plain = OutcomePredictor(**{**params, "use_hmm": False}).fit(train_segs)
+        results["no_hmm"].thresholds.append(plain.threshold_)
+        for i, seg in zip(test, test_segs, strict=True):
+            _record(results["no_hmm"], i, plain.score(seg), plain.threshold_)
+        hmm_keys = ("n_states", "n_iter", "min_covar", "window", "polyorder", "cv_splits")
+        prefix = PrefixLikelihoodBaseline(**{key: params[key] for key in hmm_keys if key in params}).fit(
+            train_segs
+        )
+        results["prefix_loglik"].thresholds.append(prefix.threshold_)
+        for i, seg in zip(test, test_segs, strict=True):
+            _record(results["prefix_loglik"], i, prefix.score(seg), prefix.threshold_)
+        if "oracle" in results:
+            try:
+                oracle = OracleBaseline(random_state=params.get("random_state", 0)).fit(train_segs)
+            except ValueError as exc:
+                notes.append(f"oracle skipped: {exc}")
+                del results["oracle"]
+            else:
+                proba = oracle.predict_proba_failure(test_segs)
+                res = results["oracle"]
+                res.episode_score[test] = proba
+                res.y_pred[test] = proba > 0.5
+                res.scores = None
+    return Evaluation(
+        phase=segments[0].phase.value,
+        methods=results,
+        n_folds=len(folds),
+        groups=sorted(set(groups.tolist())),
+        notes=sorted(set(notes)),
+    )

@@ -1,0 +1,163 @@
+"""The evaluation report: Markdown (``report.md``), a JSON copy of the metrics and PNG figures."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from predictor.evaluation import PAPER_TABLE_I, Evaluation
+from predictor.plots import plot_confusion, plot_lead_times, plot_roc, plot_state_scatter, plot_trajectory
+from predictor.segmentation import SegmentRecord
+from predictor.training import OutcomePredictor
+
+METHOD_TITLES = {
+    "hmm_detector": "HMM-aligned detectors, eq. 10 (paper's method)",
+    "no_hmm": "same detectors, no HMM weighting or time prior",
+    "prefix_loglik": "prefix log-likelihood under the success HMM",
+    "oracle": "oracle on the players' hidden parameters (ceiling)",
+}
+
+
+def _pct(value: float) -> str:
+    return (
+        "n/a" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{100 * value:.1f} %"
+    )
+
+
+def _num(value: float, unit: str = "") -> str:
+    return (
+        "n/a" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.2f}{unit}"
+    )
+
+
+def table_i(confusion: Sequence[Sequence[int]]) -> str:
+    """Markdown of our confusion matrix next to the paper's Table I."""
+    c, p = np.asarray(confusion), PAPER_TABLE_I
+    ours_acc = np.trace(c) / c.sum() if c.sum() else float("nan")
+    paper_acc = np.trace(p) / p.sum()
+    lines = [
+        "| true \\ predicted | ours: success | ours: fail | paper: success | paper: fail |",
+        "|---|---:|---:|---:|---:|",
+        f"| success | {c[0, 0]} | {c[0, 1]} | {p[0, 0]} | {p[0, 1]} |",
+        f"| fail | {c[1, 0]} | {c[1, 1]} | {p[1, 0]} | {p[1, 1]} |",
+        f"| accuracy | {_pct(ours_acc)} | | {_pct(paper_acc)} | |",
+    ]
+    return "\n".join(lines)
+
+
+def write_report(
+    evaluation: Evaluation,
+    segments: Sequence[SegmentRecord],
+    full_model: OutcomePredictor,
+    out_dir: Path,
+    dataset: str,
+    dimension: int | None = None,
+) -> Path:
+    """Write ``report.md``, ``metrics.json`` and the PNGs to ``out_dir``; returns the Markdown path.
+
+    ``full_model`` (fitted on all ``segments``) draws Fig. 4 in feature ``dimension`` (5 = az, the
+    paper's); None picks the best feature of the most separable state.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    all_metrics = evaluation.metrics()
+    (out_dir / "metrics.json").write_text(json.dumps(all_metrics, indent=2, allow_nan=True))
+    main = evaluation.methods["hmm_detector"]
+    m = all_metrics["hmm_detector"]
+    plot_confusion(np.array(m["confusion"]), out_dir / "confusion.png", "HMM detector (grouped CV)")
+    plot_roc(list(evaluation.methods.values()), out_dir / "roc.png")
+    plot_lead_times(m["lead_time_s"], out_dir / "lead_time.png")
+
+    figures = ["confusion.png", "roc.png", "lead_time.png"]
+    if full_model.hmm_ is not None:
+        feats = [full_model.features(s) for s in segments]
+        paths = [full_model.hmm_.align(f) for f in feats]
+        sep = full_model.separability_
+        if dimension is None:
+            dimension = int(sep.best_feature[int(np.argmax(sep.scores))])
+        plot_state_scatter(
+            feats,
+            paths,
+            [s.failed for s in segments],
+            full_model.n_states,
+            dimension,
+            out_dir / "fig4_states.png",
+            sep.scores,
+        )
+        figures.append("fig4_states.png")
+    detected = [i for i in range(len(segments)) if main.y_true[i] and main.trigger_frame[i] >= 0]
+    pick = detected[0] if detected else int(np.argmax(main.y_true)) if main.y_true.any() else 0
+    trigger = int(main.trigger_frame[pick]) if main.trigger_frame[pick] >= 0 else None
+    plot_trajectory(
+        segments[pick],
+        main.scores[pick],
+        main.thresholds[main.fold[pick]],
+        trigger,
+        out_dir / "fig5_trajectory.png",
+    )
+    figures.append("fig5_trajectory.png")
+
+    n_fail = int(sum(s.failed for s in segments))
+    lines = [
+        f"# Task outcome prediction: {evaluation.phase} on dataset `{dataset}`",
+        "",
+        f"{len(segments)} segments ({len(segments) - n_fail} ok, {n_fail} failed), "
+        f"{len(evaluation.groups)} groups ({', '.join(evaluation.groups)}), "
+        f"{evaluation.n_folds}-fold cross-validation grouped by player style (no group in both training and test).",
+        "",
+        "## Table I",
+        "",
+        table_i(m["confusion"]),
+        "",
+        "The paper's set: 26 successes and 19 flip-off failures; ours is the dataset above.",
+        "",
+        "## Metrics (failure = positive class)",
+        "",
+        "| method | accuracy | balanced acc. | precision | recall | F1 | false alarms | ROC AUC | median lead | median earliness |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for name, mm in all_metrics.items():
+        lines.append(
+            f"| {METHOD_TITLES.get(name, name)} | {_pct(mm['accuracy'])} | {_pct(mm['balanced_accuracy'])} | "
+            f"{_pct(mm['failure_precision'])} | {_pct(mm['failure_recall'])} | {_num(mm['failure_f1'])} | "
+            f"{_pct(mm['false_alarm_rate'])} | {_num(mm['roc_auc'])} | {_num(mm['median_lead_time_s'], ' s')} | "
+            f"{_pct(mm['median_earliness'])} |"
+        )
+    lines += [
+        "",
+        "Lead time: seconds from the alarm to the failure event (positive = before it); earliness: fraction "
+        "of the segment elapsed at the alarm. The oracle reads `meta.player_params` and has no lead time.",
+        "",
+        "## The model trained on all segments",
+        "",
+    ]
+    if full_model.hmm_ is not None:
+        sep = full_model.separability_.scores
+        lines += [
+            f"- HMM: {full_model.n_states} states, expected durations (frames) "
+            f"{', '.join(f'{d:.1f}' for d in full_model.hmm_.expected_durations_[:-1])}, last state absorbing",
+            f"- separability per state: {', '.join(f'{v:.2f}' for v in sep)}; chosen states "
+            f"{', '.join(str(s + 1) for s in full_model.states_)} (1-based)",
+        ]
+    lines += [
+        "- detectors (state, kind, grouped-CV accuracy): "
+        + "; ".join(
+            f"{'-' if s is None else s + 1} {k} {a:.3f}"
+            for (s, k, _), a in zip(full_model.detectors_, full_model.acc_, strict=True)
+        ),
+        f"- time prior: anchor `{full_model.anchor_}`, sigma {full_model.sigma_:.1f} frames, threshold "
+        f"{full_model.threshold_:.3g} (inner-CV balanced accuracy {_pct(full_model.cv_balanced_accuracy_)})",
+        "",
+        "## Figures",
+        "",
+    ]
+    lines += [f"![{f}]({f})" for f in figures]
+    if evaluation.notes:
+        lines += ["", "## Notes", ""] + [f"- {n}" for n in evaluation.notes]
+    path = out_dir / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path

@@ -1,0 +1,138 @@
+"""``pancake train`` and ``pancake evaluate``: the task outcome predictor on a stored dataset.
+
+Both read the episodes of ``--dataset`` from the store (``--store URL``, default the settings'
+store) or from a Parquet export (``--parquet FILE``) and cut the ``--phase`` segments.
+
+* ``pancake train --dataset NAME --phase flip`` fits the predictor on every segment and writes the
+  model file (default ``<data dir>/models/<phase>.npz``) the server loads for live alerts;
+* ``pancake evaluate --dataset NAME --phase flip`` runs the grouped cross-validation and writes the
+  report (``report.md``, ``metrics.json``, PNGs; default ``<data dir>/reports/<dataset>-<phase>/``),
+  Table I next to the paper's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import shlex
+import sys
+from pathlib import Path
+
+from predictor import (
+    OutcomePredictor,
+    cross_validate,
+    extract_segments,
+    model_card,
+    save_model,
+    write_report,
+)
+from predictor.segmentation import SegmentRecord
+from server.export import read_parquet_export
+from server.settings import Settings
+from server.store import EpisodeFilter, Store
+from sim.episode import EpisodeStatus, Phase
+
+log = logging.getLogger(__name__)
+
+
+def _add_common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--dataset", required=True, help="dataset name the episodes were generated for")
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--store", help="store URL (default: PANCAKE_DATABASE_URL or the data dir's SQLite)")
+    source.add_argument("--parquet", type=Path, help="read the episodes from a Parquet export instead")
+    parser.add_argument("--phase", choices=[p.value for p in Phase], default=Phase.FLIP.value)
+    parser.add_argument("--group-key", default="style", help="player_params key that names the CV group")
+    parser.add_argument("--n-states", type=int, default=5, help="HMM states (default 5, as the paper)")
+    parser.add_argument("--cv-splits", type=int, default=5, help="grouped folds of the inner choices")
+    parser.add_argument("--vote", choices=["hard", "soft"], default="hard", help="detector votes c_i(t)")
+    parser.add_argument("--frame-stride", type=int, default=1, help="keep every n-th training frame")
+    parser.add_argument("--seed", type=int, default=0, help="random state of the forests")
+
+
+def _params(args: argparse.Namespace) -> dict:
+    return {
+        "n_states": args.n_states,
+        "cv_splits": args.cv_splits,
+        "vote": args.vote,
+        "frame_stride": args.frame_stride,
+        "random_state": args.seed,
+    }
+
+
+def load_segments(args: argparse.Namespace) -> list[SegmentRecord]:
+    """The labelled ``--phase`` segments of ``--dataset`` (complete episodes only)."""
+    if args.parquet is not None:
+        episodes = [e for e in read_parquet_export(args.parquet) if e.meta.dataset == args.dataset]
+    else:
+        store = Store.open(args.store or Settings().store_url())
+        try:
+            summaries = store.list_episodes(
+                EpisodeFilter(dataset=args.dataset, status=EpisodeStatus.COMPLETE)
+            )
+            episodes = [store.load_episode(s.meta.episode_id) for s in summaries]
+        finally:
+            store.close()
+    if not episodes:
+        raise ValueError(
+            f"no complete episodes of dataset {args.dataset!r} (see: pancake episodes list --dataset)"
+        )
+    segments = extract_segments(episodes, args.phase, group_key=args.group_key, skip_short=True)
+    n_fail = sum(s.failed for s in segments)
+    log.info("%d %s segments (%d failed) from %d episodes", len(segments), args.phase, n_fail, len(episodes))
+    return segments
+
+
+def run_train(args: argparse.Namespace) -> int:
+    segments = load_segments(args)
+    model = OutcomePredictor(**_params(args)).fit(segments)
+    out = args.out or Settings().data_dir / "models" / f"{args.phase}.npz"
+    command = "pancake " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    card = model_card(
+        model, args.dataset, {"inner_cv_balanced_accuracy": model.cv_balanced_accuracy_}, command
+    )
+    path = save_model(model, Path(out), card)
+    print(
+        f"wrote {path}: states {[s + 1 for s in model.states_ if s is not None]}, "
+        f"{len(model.detectors_)} detectors, inner-CV balanced accuracy {model.cv_balanced_accuracy_:.3f}"
+    )
+    return 0
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    segments = load_segments(args)
+    params = _params(args)
+    evaluation = cross_validate(
+        segments, params, n_splits=args.folds, baselines=not args.no_baselines, progress=log.info
+    )
+    full = OutcomePredictor(**params).fit(segments)
+    out = args.out or Settings().data_dir / "reports" / f"{args.dataset}-{args.phase}"
+    path = write_report(evaluation, segments, full, Path(out), args.dataset, args.dimension)
+    m = evaluation.metrics()["hmm_detector"]
+    (tn, fp), (fn, tp) = m["confusion"]
+    print(
+        f"wrote {path}: Table I [[{tn}, {fp}], [{fn}, {tp}]] (paper [[20, 6], [7, 12]]), "
+        f"accuracy {m['accuracy']:.3f} (paper 0.71), balanced accuracy {m['balanced_accuracy']:.3f}"
+    )
+    return 0
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``pancake train`` and ``pancake evaluate``."""
+    train = subparsers.add_parser("train", help="train the outcome predictor of a phase and save the model")
+    _add_common(train)
+    train.add_argument("--out", type=Path, help="model file (default: <data dir>/models/<phase>.npz)")
+    train.set_defaults(run=run_train)
+
+    evaluate = subparsers.add_parser(
+        "evaluate", help="grouped cross-validation report with Table I and baselines"
+    )
+    _add_common(evaluate)
+    evaluate.add_argument(
+        "--out", type=Path, help="report directory (default: <data dir>/reports/<dataset>-<phase>)"
+    )
+    evaluate.add_argument("--folds", type=int, default=5, help="outer grouped folds (default 5)")
+    evaluate.add_argument("--no-baselines", action="store_true", help="evaluate the HMM detector only")
+    evaluate.add_argument(
+        "--dimension", type=int, help="feature index of Fig. 4 (default: the most separating)"
+    )
+    evaluate.set_defaults(run=run_evaluate)

@@ -1,0 +1,97 @@
+"""Grouped cross-validation, metrics on known results, the report with Table I, and the CLI."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import SMALL_PARAMS
+
+from predictor.evaluation import PAPER_TABLE_I, MethodResult, cross_validate, metrics
+from predictor.report import table_i, write_report
+from predictor.training import OutcomePredictor
+
+FAST = {
+    **SMALL_PARAMS,
+    "cv_splits": 2,
+    "detector_kinds": ("tree", "nb"),
+    "anchors": ("end",),
+    "sigma_factors": (1.0,),
+}
+
+
+def test_metrics_on_a_known_result():
+    res = MethodResult(
+        name="m",
+        episode_ids=list("abcdef"),
+        y_true=np.array([0, 0, 0, 1, 1, 1], bool),
+        y_pred=np.array([0, 1, 0, 1, 1, 0], bool),
+        episode_score=np.array([0.1, 0.7, 0.2, 0.9, 0.8, 0.3]),
+        trigger_frame=np.array([-1, 10, -1, 30, 60, -1]),
+        failure_frame=np.array([-1, -1, -1, 90, 60, 50]),
+        n_frames=np.array([100] * 6),
+        rate_hz=60.0,
+        fold=np.zeros(6, int),
+    )
+    m = metrics(res)
+    assert m["confusion"] == [[2, 1], [1, 2]]
+    assert m["accuracy"] == pytest.approx(4 / 6)
+    assert m["balanced_accuracy"] == pytest.approx(2 / 3)
+    assert m["failure_precision"] == pytest.approx(2 / 3) and m["failure_recall"] == pytest.approx(2 / 3)
+    assert m["false_alarm_rate"] == pytest.approx(1 / 3)
+    assert m["roc_auc"] == pytest.approx(8 / 9)
+    assert m["lead_time_s"] == pytest.approx([1.0, 0.0])
+    assert m["median_earliness"] == pytest.approx(0.45)
+
+
+def test_table_i_prints_ours_next_to_the_papers():
+    text = table_i([[20, 6], [7, 12]])
+    assert "| success | 20 | 6 | 20 | 6 |" in text and "| fail | 7 | 12 | 7 | 12 |" in text
+    assert text.count("71.1 %") == 2
+    assert PAPER_TABLE_I.sum() == 45
+
+
+def test_cross_validation_and_report(flip_segments, tmp_path):
+    ev = cross_validate(flip_segments, FAST, n_splits=3)
+    assert set(ev.methods) == {"hmm_detector", "no_hmm", "prefix_loglik", "oracle"}
+    all_m = ev.metrics()
+    for name, m in all_m.items():
+        assert np.sum(m["confusion"]) == len(flip_segments), name
+    main = ev.methods["hmm_detector"]
+    assert sorted(set(main.fold.tolist())) == [0, 1, 2]
+    groups = np.array([s.group for s in flip_segments])
+    for k in range(3):
+        assert len(set(groups[main.fold == k])) == 1  # each test fold is exactly one style here
+    assert all_m["hmm_detector"]["balanced_accuracy"] > 0.7
+    assert all_m["oracle"]["accuracy"] > 0.9
+    full = OutcomePredictor(**FAST).fit(flip_segments)
+    path = write_report(ev, flip_segments, full, tmp_path / "report", "synthetic")
+    text = path.read_text()
+    assert "| success |" in text and "| 20 | 6 |" in text and "71.1 %" in text
+    for name in ("confusion.png", "roc.png", "lead_time.png", "fig4_states.png", "fig5_trajectory.png"):
+        assert (tmp_path / "report" / name).stat().st_size > 1000, name
+
+
+def test_evaluation_needs_three_groups(flip_segments):
+    two = [s for s in flip_segments if s.group != "style0"]
+    with pytest.raises(ValueError, match=">= 3 groups"):
+        cross_validate(two, FAST)
+
+
+def test_cli_train_and_evaluate_on_a_store(flip_episodes, tmp_path, capsys):
+    from server.cli import main
+    from server.store import Store, StoredEpisode
+
+    url = f"sqlite:///{tmp_path / 'store.sqlite3'}"
+    store = Store.open(url)
+    store.save_episodes([StoredEpisode(e.meta, e.frames, e.events) for e in flip_episodes])
+    store.close()
+    model = tmp_path / "flip.npz"
+    common = ["--dataset", "synthetic", "--store", url, "--phase", "flip", "--cv-splits", "2"]
+    assert main(["train", *common, "--out", str(model)]) == 0
+    assert model.is_file()
+    report = tmp_path / "rep"
+    assert main(["evaluate", *common, "--out", str(report), "--folds", "3", "--no-baselines"]) == 0
+    out = capsys.readouterr().out
+    assert "paper [[20, 6], [7, 12]]" in out and (report / "report.md").is_file()
+    assert main(["train", "--dataset", "nothing", "--store", url, "--out", str(model)]) == 1
+    assert "no complete episodes" in capsys.readouterr().err

@@ -1,0 +1,125 @@
+"""Training and the online detector: eq. 10 online equals offline, persistence round trip, guards."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import SMALL_PARAMS
+from scipy.stats import norm
+
+from predictor.detectors import state_training_set
+from predictor.online import DetectorSpec, first_trigger
+from predictor.persistence import load_detector, model_card, save_model
+from predictor.training import OutcomePredictor, best_threshold
+
+
+def _offline_eq10(model: OutcomePredictor, segment) -> np.ndarray:
+    """Eq. 10 written out independently: sklearn predictions, scipy's normal density."""
+    X = model.features(segment)
+    t = np.arange(1, X.shape[0] + 1)
+    num = np.zeros(X.shape[0])
+    for (_, _, est), acc, mu in zip(model.detectors_, model.acc_, model.mu_, strict=True):
+        num += acc * est.predict(X) * norm.pdf(t, loc=mu, scale=model.sigma_)
+    return num / model.acc_.sum()
+
+
+def test_online_score_equals_offline_eq10(fitted, flip_segments):
+    spec = fitted.to_spec()
+    for seg in flip_segments[:: max(1, len(flip_segments) // 8)]:
+        detector = spec.new_session()
+        online = np.array([detector.push(p, e) for p, e in zip(seg.pos, seg.euler, strict=True)])
+        offline = _offline_eq10(fitted, seg)
+        np.testing.assert_allclose(online, offline, rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(fitted.score(seg), offline, rtol=1e-9, atol=1e-15)
+        trigger = first_trigger(offline, fitted.threshold_)
+        assert detector.triggered == (trigger is not None)
+        assert detector.trigger_frame == trigger
+        assert detector.max_score == pytest.approx(offline.max(), rel=1e-9)
+
+
+def test_states_and_detectors_are_where_the_failures_deviate(fitted, flip_segments):
+    n = fitted.n_states
+    assert n - 1 not in fitted.states_, "the absorbing last state carries no detector"
+    assert len(fitted.detectors_) == len(fitted.states_) * len(SMALL_PARAMS["detector_kinds"])
+    assert fitted.separability_.scores[list(fitted.states_)].min() >= fitted.min_separability
+    assert np.all((fitted.acc_ > 0) & (fitted.acc_ <= 1))
+    assert np.all(np.isfinite(fitted.mu_)) and fitted.sigma_ > 0
+    predicted = np.array(
+        [first_trigger(fitted.score(s), fitted.threshold_) is not None for s in flip_segments]
+    )
+    truth = np.array([s.failed for s in flip_segments])
+    assert (predicted == truth).mean() > 0.85
+
+
+def test_state_training_set_balances_gamma_weighted_failures(fitted, flip_segments):
+    feats = [fitted.features(s) for s in flip_segments]
+    gammas = [fitted.hmm_.posteriors(f) for f in feats]
+    failed = [s.failed for s in flip_segments]
+    data = state_training_set(feats, gammas, failed, [s.group for s in flip_segments], fitted.states_[0])
+    assert data.w[data.y == 1].sum() == pytest.approx(data.w[data.y == 0].sum())
+    n_ok_frames = sum(f.shape[0] for f, bad in zip(feats, failed, strict=True) if not bad)
+    assert (data.y == 0).sum() == n_ok_frames
+    with pytest.raises(ValueError, match="need failure and success frames"):
+        state_training_set(feats[:1], gammas[:1], [False], ["a"], 0)
+
+
+def test_persistence_round_trip_scores_equal(fitted, flip_segments, tmp_path):
+    card = model_card(fitted, dataset="synthetic", metrics={"note": 1.0})
+    path = save_model(fitted, tmp_path / "flip.npz", card)
+    spec = load_detector(path)
+    assert spec.card["training_episode_ids"] == [s.episode_id for s in flip_segments]
+    assert spec.card["software"]["hmmlearn"]
+    with np.load(path, allow_pickle=False) as data:
+        assert "hmm.transmat" in data.files
+    for seg in flip_segments[:4]:
+        np.testing.assert_allclose(
+            spec.score_segment(seg.pos, seg.euler), fitted.score(seg), rtol=1e-9, atol=1e-15
+        )
+    (tmp_path / "other.npz").write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="not a model file"):
+        load_detector(tmp_path / "other.npz")
+    with pytest.raises(FileNotFoundError, match="pancake train"):
+        load_detector(tmp_path / "missing.npz")
+
+
+def test_spec_validation_quotes_bad_values(fitted):
+    spec = fitted.to_spec()
+    with pytest.raises(ValueError, match="sigma"):
+        dataclasses.replace(spec, sigma=-1.0)
+    with pytest.raises(ValueError, match="acc"):
+        dataclasses.replace(spec, acc=np.zeros(len(spec.evaluators)))
+    assert isinstance(spec, DetectorSpec)
+
+
+def test_no_failures_or_one_group_raise(flip_segments):
+    ok = [s for s in flip_segments if not s.failed]
+    with pytest.raises(ValueError, match="no failures in the training data"):
+        OutcomePredictor().fit(ok)
+    one_group = [dataclasses.replace(s, group="g") for s in flip_segments]
+    with pytest.raises(ValueError, match="needs >= 2 groups"):
+        OutcomePredictor().fit(one_group)
+    with pytest.raises(ValueError, match="detector_kinds"):
+        OutcomePredictor(detector_kinds=("svm",)).fit(flip_segments)
+    short = [dataclasses.replace(s, pos=s.pos[:5], euler=s.euler[:5]) for s in flip_segments]
+    with pytest.raises(ValueError, match="fewer than the feature window"):
+        OutcomePredictor().fit(short)
+
+
+def test_no_hmm_baseline_has_no_time_prior(flip_segments):
+    params = {**SMALL_PARAMS, "detector_kinds": ("tree", "nb"), "use_hmm": False}
+    model = OutcomePredictor(**params).fit(flip_segments)
+    assert model.hmm_ is None and model.states_ == (None,)
+    seg = flip_segments[0]
+    votes = model.frame_votes(model.features(seg))
+    np.testing.assert_allclose(model.score(seg), votes @ model.acc_ / model.acc_.sum())
+    spec = model.to_spec()
+    np.testing.assert_allclose(spec.score_segment(seg.pos, seg.euler), model.score(seg), rtol=1e-12)
+
+
+def test_best_threshold_maximises_balanced_accuracy():
+    th, bal = best_threshold(np.array([0.1, 0.2, 0.9, 0.8, 0.15]), np.array([0, 0, 1, 1, 0], bool))
+    assert 0.2 < th < 0.8 and bal == 1.0
+    th, bal = best_threshold(np.array([0.0, 0.0, 0.0]), np.array([0, 1, 0], bool))
+    assert bal == 0.5
