@@ -1,0 +1,122 @@
+"""The batter: the adapter between the kitchen and the SPH solver (fluid/).
+
+Only this module imports ``fluid`` (and so taichi); a flip-only kitchen never loads it. The fluid world
+holds the griddle as a static solid box and the cup as a moving rigid body sampled
+with boundary particles in the cup frame (origin at the inside bottom centre, +z the axis). Every
+command step (60 Hz) the cup's pose and velocity go to the fluid, the fluid steps the command's
+duration (CFL substeps; the cup moves with its velocity inside the step) and its force and torque on
+the cup come back; the kitchen applies them at the cup origin over the next physics steps, so a full
+cup is heavier and sloshing batter pushes it.
+
+Particles are counted (once per command step) as in the cup (inside its cylinder), on the griddle
+(over the griddle, below ``ON_GRIDDLE_HEIGHT``), spilled (below the griddle top outside it: they are
+removed from the fluid and counted) or in flight (the rest).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim.config import KitchenConfig
+from sim.cup import Cup
+from sim.transforms import matrix
+
+ON_GRIDDLE_HEIGHT = 0.025
+"""m above the griddle top below which batter over the griddle counts as on it."""
+
+
+class Batter:
+    """SPH batter filling ``cup`` (at rest, upright) to ``cfg.batter.fill_height``."""
+
+    def __init__(self, cfg: KitchenConfig, cup: Cup):
+        import fluid  # taichi is only imported when a kitchen pours
+
+        bc, sc, cc = cfg.batter, cfg.scene, cfg.cup
+        kwargs = {"preset": fluid.presets.BATTER, "domain_min": bc.domain_lo, "domain_max": bc.domain_hi}
+        if bc.spacing > 0:
+            kwargs["particle_radius"] = 0.5 * bc.spacing
+        self.world = fluid.FluidWorld(fluid.FluidConfig(**kwargs))
+        w = self.world
+        self.spacing = float(w.spacing)
+        self.particle_volume = float(w.particle_volume)
+        gx, gy = sc.griddle_size
+        w.add_static_box_boundary(
+            (-0.5 * gx, -0.5 * gy, sc.counter_top_z), (0.5 * gx, 0.5 * gy, 0.0), inside=False
+        )
+        # No counter boundary: batter that falls past the griddle is counted as spilled and removed
+        # before it reaches the counter, and a counter wall under the cup would double the boundary
+        # density at the cup's bottom.
+        self.cup = cup
+        self.cfg = cfg
+        points = fluid.sample_cylinder_cup(cc.radius, cc.height, self.spacing)
+        self.cup_id = w.add_rigid_body("cup", points)
+        self._sync_cup()
+        origin, _ = cup.pose()
+        self.initial_particles = w.emit_cylinder(
+            origin + np.array([0.0, 0.0, 0.5 * self.spacing]), cc.radius, bc.fill_height
+        )
+        self.spilled = 0
+        self.cooked = 0
+
+    def _sync_cup(self) -> None:
+        origin, q = self.cup.pose()
+        v_com, w = self.cup.velocity()
+        com = np.array(self.cup.client.getBasePositionAndOrientation(self.cup.body)[0])
+        v_origin = v_com + np.cross(w, origin - com)
+        self.world.set_body_state(self.cup_id, origin, q, v_origin, w)
+
+    def step(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Move the cup boundary to the cup's pose, step the fluid ``dt`` s; returns the fluid's force (3,)
+        N and torque (3,) N m on the cup about its origin, world frame."""
+        self._sync_cup()
+        self.world.step(dt)
+        return self.world.body_wrench(self.cup_id)
+
+    def _classify(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        p = self.world.positions()
+        origin, q = self.cup.pose()
+        local = (p - origin) @ matrix(q)  # rows: R^T (p - origin), the cup frame
+        cc = self.cfg.cup
+        r = np.hypot(local[:, 0], local[:, 1])
+        in_cup = (
+            (r < cc.radius + 0.5 * self.spacing)
+            & (local[:, 2] > -self.spacing)
+            & (local[:, 2] < cc.height + self.spacing)
+        )
+        gx, gy = self.cfg.scene.griddle_size
+        over = (np.abs(p[:, 0]) <= 0.5 * gx) & (np.abs(p[:, 1]) <= 0.5 * gy)
+        on_griddle = over & (p[:, 2] < ON_GRIDDLE_HEIGHT) & ~in_cup
+        spilled = ~over & (p[:, 2] < -0.004) & ~in_cup
+        return p, in_cup, on_griddle, spilled
+
+    def counts(self) -> tuple[int, int, int, int, float]:
+        """(in cup, on griddle, spilled so far, in flight, mean speed on the griddle m/s); removes the
+        newly spilled particles from the fluid."""
+        p, in_cup, on_griddle, spilled = self._classify()
+        if np.any(spilled):
+            self.spilled += self.world.remove(spilled)
+            p, in_cup, on_griddle, _ = self._classify()
+        v = self.world.velocities()
+        speed = float(np.linalg.norm(v[on_griddle], axis=1).mean()) if np.any(on_griddle) else 0.0
+        n_cup, n_g = int(in_cup.sum()), int(on_griddle.sum())
+        return n_cup, n_g, self.spilled, len(p) - n_cup - n_g, speed
+
+    def positions(self) -> np.ndarray:
+        """All particle positions (n, 3) m, world frame (for a viewer)."""
+        return self.world.positions()
+
+    def griddle_positions(self) -> np.ndarray:
+        """Positions (n, 3) m of the particles on the griddle."""
+        p, _, on_griddle, _ = self._classify()
+        return p[on_griddle]
+
+    def remove_griddle(self) -> int:
+        """Remove the particles on the griddle (they became the pancake); returns how many."""
+        _, _, on_griddle, _ = self._classify()
+        n = self.world.remove(on_griddle)
+        self.cooked += n
+        return n
+
+    def close(self) -> None:
+        """Free the fluid's memory."""
+        self.world.close()

@@ -1,0 +1,80 @@
+"""The wrist controller: a PID on forces and torques, computed every physics step.
+
+The paper drives its hand with "a PI controller, which computes every timestamp the required forces
+and torques needed to be applied on the wrist". Here the position loop is
+
+    F = m (wp^2 e + 2 zp wp (v_ref - v) + wp^2 / Ti * integral(e)) + m g z_hat
+
+with ``e = p_ref - p`` (m), ``m`` the hand's mass, ``wp = 2 pi pos_frequency``; the orientation loop is
+the same on the rotation vector ``e_r = rotvec(q_ref q^-1)`` (world frame, rad) scaled by the hand's
+inertia. ``v_ref``/``w_ref`` are the target's velocity (feed-forward, from the interpolated target).
+Both outputs are clipped to the configured limits and each integral term to its own force/torque
+bound (anti-windup: pressing against the griddle never winds up a large push).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim.config import ControllerConfig
+from sim.transforms import conjugate, multiply, to_rotvec
+
+
+class WristController:
+    """PID wrist controller for a body of ``mass`` (kg) and scalar ``inertia`` (kg m^2)."""
+
+    def __init__(self, cfg: ControllerConfig, mass: float, inertia: float, gravity: float):
+        self.cfg = cfg
+        self.mass = mass
+        self.inertia = inertia
+        self.gravity = gravity
+        wp = 2.0 * math.pi * cfg.pos_frequency
+        wr = 2.0 * math.pi * cfg.rot_frequency
+        self._kp, self._kd, self._ki = wp * wp, 2.0 * cfg.pos_damping * wp, wp * wp / cfg.pos_integral_time
+        self._rkp, self._rkd, self._rki = wr * wr, 2.0 * cfg.rot_damping * wr, wr * wr / cfg.rot_integral_time
+        self.reset()
+
+    def reset(self) -> None:
+        """Clear the integrals."""
+        self._int_p = np.zeros(3)
+        self._int_r = np.zeros(3)
+
+    def compute(
+        self,
+        pos: np.ndarray,
+        quat: np.ndarray,
+        lin_vel: np.ndarray,
+        ang_vel: np.ndarray,
+        target_pos: np.ndarray,
+        target_quat: np.ndarray,
+        target_vel: np.ndarray,
+        target_ang_vel: np.ndarray,
+        dt: float,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Force (3,) N and torque (3,) N m, world frame, to apply on the wrist this step.
+
+        ``pos``/``quat``: the palm's pose (m, wxyz); ``lin_vel``/``ang_vel``: its velocity (m/s, rad/s);
+        ``target_*``: the reference pose and its velocity; ``dt``: the step (s).
+        """
+        cfg = self.cfg
+        e = target_pos - pos
+        lim_p = cfg.integral_force_limit / (self.mass * self._ki)
+        self._int_p = np.clip(self._int_p + e * dt, -lim_p, lim_p)
+        acc = self._kp * e + self._kd * (target_vel - lin_vel) + self._ki * self._int_p
+        force = self.mass * acc
+        if cfg.gravity_compensation:
+            force[2] += self.mass * self.gravity
+        n = float(np.linalg.norm(force))
+        if n > cfg.max_force:
+            force *= cfg.max_force / n
+        er = to_rotvec(multiply(target_quat, conjugate(quat)))
+        lim_r = cfg.integral_torque_limit / (self.inertia * self._rki)
+        self._int_r = np.clip(self._int_r + er * dt, -lim_r, lim_r)
+        alpha = self._rkp * er + self._rkd * (target_ang_vel - ang_vel) + self._rki * self._int_r
+        torque = self.inertia * alpha
+        n = float(np.linalg.norm(torque))
+        if n > cfg.max_torque:
+            torque *= cfg.max_torque / n
+        return force, torque

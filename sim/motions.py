@@ -1,0 +1,250 @@
+"""Key-pose motions: timed hand poses interpolated into a 60 Hz command stream.
+
+A motion is a list of :class:`KeyPose` (time s, palm position m, orientation wxyz, grip); between two
+keys the pose moves along a minimum-jerk profile (``ease``) or at constant speed. These only move the
+hand: what happens to the cup, the batter, the spatula and the pancake is up to the physics.
+
+:func:`spatula_grasp_keys`, :func:`flip_keys` and :func:`pour_keys` are the scripted motions the tests
+and the outcome-map sweep use; they are parameterised by the quantities the paper says decide the
+outcome (blade angle and slide speed; pour height and place).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.config import KitchenConfig
+from sim.episode import PhaseResult
+from sim.kitchen import Command, Kitchen
+from sim.spatula import NECK
+from sim.transforms import conjugate, from_axis_angle, multiply, rotate, slerp
+
+
+@dataclass(frozen=True)
+class KeyPose:
+    """The hand's target at time ``t`` (s): palm ``position`` (3,) m, ``quat`` (4,) wxyz, ``grip``.
+
+    ``ease`` shapes the segment that ends here: minimum jerk (True) or constant speed (False).
+    """
+
+    t: float
+    position: Sequence[float]
+    quat: Sequence[float]
+    grip: float = 0.0
+    ease: bool = True
+
+
+def min_jerk(s: float) -> float:
+    """Minimum-jerk progress 10 s^3 - 15 s^4 + 6 s^5 for s in [0, 1]."""
+    return s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+
+
+def interpolate(keys: Sequence[KeyPose], dt: float) -> list[Command]:
+    """Commands every ``dt`` s from ``keys[0].t`` to ``keys[-1].t`` (keys sorted by time)."""
+    if not keys:
+        return []
+    times = [k.t for k in keys]
+    if any(b < a for a, b in itertools.pairwise(times)):
+        raise ValueError(f"key poses must be sorted by time, got {times}")
+    out: list[Command] = []
+    n = math.floor((keys[-1].t - keys[0].t) / dt + 1e-9)
+    j = 0
+    for i in range(1, n + 1):
+        t = keys[0].t + i * dt
+        while j < len(keys) - 2 and t > keys[j + 1].t:
+            j += 1
+        a, b = keys[j], keys[j + 1]
+        span = b.t - a.t
+        s = 1.0 if span <= 0 else min(1.0, max(0.0, (t - a.t) / span))
+        if b.ease:
+            s = min_jerk(s)
+        pos = np.asarray(a.position) + s * (np.asarray(b.position) - np.asarray(a.position))
+        quat = slerp(a.quat, b.quat, s)
+        grip = a.grip + s * (b.grip - a.grip)
+        out.append(Command(tuple(pos), tuple(quat), float(grip)))
+    return out
+
+
+def hand_for_object(
+    obj_pos: np.ndarray, obj_quat: np.ndarray, rel_pos: np.ndarray, rel_quat: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Palm pose that puts a held object at ``obj_pos``/``obj_quat`` given the object's pose in the
+    palm frame (``rel_pos``, ``rel_quat``)."""
+    hq = multiply(obj_quat, conjugate(rel_quat))
+    hp = obj_pos - rotate(hq, rel_pos)
+    return hp, hq
+
+
+def relative_pose(
+    kitchen: Kitchen, obj_pos: np.ndarray, obj_quat: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pose of an object (given in the world) in the palm frame of the kitchen's current state."""
+    st = kitchen.state
+    iq = conjugate(st.hand_quat)
+    return rotate(iq, obj_pos - st.hand_pos), multiply(iq, obj_quat)
+
+
+SPATULA_GRASP_QUAT = from_axis_angle((0.0, 0.0, 1.0), -math.pi / 2)
+"""Palm down, fingers pointing -y across the handle (which lies along +x)."""
+
+
+def spatula_grasp_keys(cfg: KitchenConfig, start: Sequence[float], t0: float = 0.0) -> list[KeyPose]:
+    """Take the spatula from its stand: above the handle's back, down, close, lift to 0.15 m."""
+    sp = cfg.spatula
+    hx, _, hz = sp.handle_size
+    yaw_q = from_axis_angle((0, 0, 1), sp.yaw)
+    grip_point = np.array(sp.position) + rotate(yaw_q, (-0.3 * hx, 0.0, 0.0))
+    palm_half = 0.5 * cfg.hand.palm_size[2]
+    q = multiply(yaw_q, SPATULA_GRASP_QUAT)
+    # Palm over the handle, shifted so the handle lies under the finger roots.
+    offset = rotate(q, (-0.02, 0.0, 0.0))
+    above = grip_point + offset + np.array([0.0, 0.0, 0.5 * hz + palm_half + 0.06])
+    touch = grip_point + offset + np.array([0.0, 0.0, 0.5 * hz + palm_half + 0.008])
+    lifted = touch + np.array([0.0, 0.0, 0.12])
+    start = np.asarray(start, dtype=np.float64)
+    return [
+        KeyPose(t0, start, q, 0.0),
+        KeyPose(t0 + 0.8, above, q, 0.0),
+        KeyPose(t0 + 1.3, touch, q, 0.0),
+        KeyPose(t0 + 1.7, touch, q, 1.0),
+        KeyPose(t0 + 1.9, touch, q, 1.0),
+        KeyPose(t0 + 2.5, lifted, q, 1.0),
+    ]
+
+
+def flip_keys(
+    cfg: KitchenConfig,
+    rel: tuple[np.ndarray, np.ndarray],
+    pancake_xy: Sequence[float],
+    pancake_radius: float,
+    blade_angle: float,
+    slide_speed: float,
+    start_pos: Sequence[float],
+    start_quat: Sequence[float],
+    t0: float,
+    release_at: float | None = None,
+    lift: float = 0.08,
+    turn_time: float = 0.5,
+    shift: float = 0.07,
+) -> list[KeyPose]:
+    """Slide under the pancake and turn it, holding the spatula whose pose in the palm is ``rel``.
+
+    The blade approaches along +x at ``blade_angle`` (rad, edge down from the griddle plane, the
+    unbent blade's angle) and slides at ``slide_speed`` (m/s) from 3 cm before the pancake's rim to
+    90 % of its radius past its centre; then it lifts by ``lift`` m while levelling and moving ``shift`` m
+    along +y (the roll throws the pancake towards -y), and rolls the spatula half a turn about its
+    handle in ``turn_time`` s. ``release_at`` (s after ``t0``) opens the
+    hand at that moment (a failure fixture). Returns key poses from ``t0``.
+    """
+    sp = cfg.spatula
+    px, py = pancake_xy
+    handle_offset = np.array([-0.5 * sp.handle_size[0] - NECK, 0.0, 0.5 * sp.handle_size[2]])
+    rest = sp.rest_angle
+
+    def handle_at_edge(edge: np.ndarray, pitch: float) -> tuple[np.ndarray, np.ndarray]:
+        """Handle centre and orientation that put the unbent blade's edge at ``edge`` with ``pitch``."""
+        hq = from_axis_angle((0, 1, 0), pitch + rest)
+        bq = multiply(hq, from_axis_angle((0, 1, 0), -rest))
+        hinge = edge - rotate(bq, (sp.blade_length, 0.0, -0.5 * sp.blade_thickness_root))
+        return hinge + rotate(hq, handle_offset), hq
+
+    def hand(centre: np.ndarray, hq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return hand_for_object(centre, hq, rel[0], rel[1])
+
+    z_press = -0.002  # the edge target just below the griddle top: the blade presses and bends
+    x0 = px - pancake_radius - 0.03
+    x1 = px + 0.9 * pancake_radius
+    pre = hand(*handle_at_edge(np.array([x0, py, 0.03]), blade_angle))
+    down = hand(*handle_at_edge(np.array([x0, py, z_press]), blade_angle))
+    end = hand(*handle_at_edge(np.array([x1, py, z_press]), blade_angle))
+    t_slide = (x1 - x0) / slide_speed
+    # Lift with the blade level, shifted sideways by ``shift`` m against the throw of the roll.
+    lift_x = x1 + 0.5 * sp.blade_length - 0.9 * pancake_radius
+    lift_centre, lift_q = handle_at_edge(np.array([lift_x, py + shift, lift]), 0.0)
+    up = hand(lift_centre, lift_q)
+    # The turn: half a roll about the handle's own axis (a wrist roll), the handle staying put.
+    turned = hand(lift_centre, multiply(lift_q, from_axis_angle((1, 0, 0), math.pi * 0.999)))
+    keys = [
+        KeyPose(t0, start_pos, start_quat, 1.0),
+        KeyPose(t0 + 1.0, pre[0], pre[1], 1.0),
+        KeyPose(t0 + 1.5, down[0], down[1], 1.0),
+        KeyPose(t0 + 1.7, down[0], down[1], 1.0),
+        KeyPose(t0 + 1.7 + t_slide, end[0], end[1], 1.0, ease=False),
+        KeyPose(t0 + 2.4 + t_slide, up[0], up[1], 1.0),
+        KeyPose(t0 + 2.4 + t_slide + turn_time, turned[0], turned[1], 1.0),
+        # Hold while the pancake falls free, then out of the landing zone: up, then back.
+        KeyPose(t0 + 2.9 + t_slide + turn_time, turned[0], turned[1], 1.0),
+        KeyPose(t0 + 3.2 + t_slide + turn_time, turned[0] + np.array([0.0, 0.0, 0.1]), turned[1], 1.0),
+        KeyPose(t0 + 3.7 + t_slide + turn_time, turned[0] + np.array([-0.2, 0.0, 0.1]), turned[1], 1.0),
+    ]
+    if release_at is not None:
+        keys = open_hand_at(keys, t0 + release_at)
+    return keys
+
+
+def open_hand_at(keys: Sequence[KeyPose], t: float, duration: float = 0.1) -> list[KeyPose]:
+    """``keys`` with the hand opening from ``t`` (s) over ``duration`` s and staying open after."""
+    p0, q0 = _pose_at(keys, t)
+    p1, q1 = _pose_at(keys, t + duration)
+    grip0 = next((k.grip for k in reversed(keys) if k.t <= t), keys[0].grip)
+    out = [k for k in keys if k.t < t]
+    out.append(KeyPose(t, p0, q0, grip0))
+    out.append(KeyPose(t + duration, p1, q1, 0.0))
+    out += [KeyPose(k.t, k.position, k.quat, 0.0, k.ease) for k in keys if k.t > t + duration]
+    return out
+
+
+def _pose_at(keys: Sequence[KeyPose], t: float) -> tuple[np.ndarray, np.ndarray]:
+    for a, b in itertools.pairwise(keys):
+        if a.t <= t <= b.t:
+            s = 0.0 if b.t == a.t else (t - a.t) / (b.t - a.t)
+            s = min_jerk(s) if b.ease else s
+            return np.asarray(a.position) + s * (np.asarray(b.position) - np.asarray(a.position)), slerp(
+                a.quat, b.quat, s
+            )
+    return np.asarray(keys[-1].position), np.asarray(keys[-1].quat)
+
+
+def play_flip(
+    kitchen: Kitchen,
+    blade_angle: float,
+    slide_speed: float,
+    seed: int = 0,
+    release_at: float | None = None,
+    settle: float = 1.5,
+    **flip_kwargs: float,
+) -> list[PhaseResult]:
+    """Reset ``kitchen`` (a flip-phase config), take the spatula and play :func:`flip_keys`.
+
+    The spatula's pose in the palm is read after the grasp, as a player sees what they hold.
+    After the motion the hand holds still for ``settle`` s; returns the judged results.
+    """
+    cfg = kitchen.config
+    st = kitchen.reset(seed)
+    kitchen.run(interpolate(spatula_grasp_keys(cfg, st.hand_pos), cfg.command_dt))
+    st = kitchen.state
+    rel = relative_pose(kitchen, st.spatula_pos, st.spatula_quat)
+    radius = 0.25 * (cfg.pancake.diameter[0] + cfg.pancake.diameter[1])
+    xy = st.pancake_pos[:2] if st.pancake_present else np.array(cfg.pancake.position)
+    keys = flip_keys(
+        cfg,
+        rel,
+        xy,
+        radius,
+        blade_angle,
+        slide_speed,
+        st.hand_pos,
+        st.hand_quat,
+        kitchen.t,
+        release_at=release_at,
+        **flip_kwargs,
+    )
+    kitchen.run(interpolate(keys, cfg.command_dt))
+    if not kitchen.state.aborted:
+        kitchen.hold(settle)
+    return kitchen.judge()

@@ -1,0 +1,86 @@
+"""The static kitchen in its own pybullet world: floor, counter and the bounded griddle.
+
+Each :class:`Scene` owns one DIRECT physics client (``BulletClient``), so any number of kitchens can
+live in one process. The griddle's top surface is the world origin's plane: z = 0, centred on the
+origin; it stands on the counter, so anything that leaves it ends below its top.
+
+Solver settings (see :class:`sim.config.SolverConfig`): the fixed step is ``PHYSICS_DT`` = 1/240 s with
+no substeps; 50 sequential-impulse iterations keep the hand-tool-griddle contact chain stiff;
+deterministic overlapping pairs make the same command stream give the same episode; a 2 mm contact
+breaking threshold suits the 0.8 mm blade edge; split impulse removes penetration without adding
+energy (a pancake resting on a blade does not jitter).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pybullet
+from pybullet_utils.bullet_client import BulletClient
+
+from sim.config import PHYSICS_DT, SceneConfig, SolverConfig
+
+
+def make_client(solver: SolverConfig) -> BulletClient:
+    """A fresh DIRECT pybullet world with the kitchen's solver settings and gravity along -z."""
+    client = BulletClient(connection_mode=pybullet.DIRECT)
+    client.resetSimulation()
+    client.setPhysicsEngineParameter(
+        fixedTimeStep=PHYSICS_DT,
+        numSubSteps=0,
+        numSolverIterations=solver.solver_iterations,
+        erp=solver.erp,
+        contactERP=solver.contact_erp,
+        frictionERP=solver.friction_erp,
+        useSplitImpulse=1,
+        splitImpulsePenetrationThreshold=solver.split_impulse_penetration_threshold,
+        contactBreakingThreshold=solver.contact_breaking_threshold,
+        deterministicOverlappingPairs=1,
+        enableConeFriction=1,
+    )
+    client.setGravity(0.0, 0.0, -solver.gravity)
+    return client
+
+
+@dataclass(frozen=True)
+class SceneBodies:
+    """pybullet body ids of the static scene."""
+
+    floor: int
+    counter: int
+    griddle: int
+
+
+def build_static_scene(client: BulletClient, cfg: SceneConfig) -> SceneBodies:
+    """Create the floor plane, the counter and the griddle (all static, mass 0)."""
+    floor_shape = client.createCollisionShape(pybullet.GEOM_PLANE)
+    floor = client.createMultiBody(0.0, floor_shape, -1, (0.0, 0.0, cfg.floor_z))
+    cx, cy = cfg.counter_size
+    counter_top = cfg.counter_top_z
+    counter_shape = client.createCollisionShape(
+        pybullet.GEOM_BOX, halfExtents=(0.5 * cx, 0.5 * cy, 0.5 * cfg.counter_thickness)
+    )
+    counter_visual = client.createVisualShape(
+        pybullet.GEOM_BOX,
+        halfExtents=(0.5 * cx, 0.5 * cy, 0.5 * cfg.counter_thickness),
+        rgbaColor=(0.7, 0.6, 0.45, 1.0),
+    )
+    counter = client.createMultiBody(
+        0.0, counter_shape, counter_visual, (0.0, 0.0, counter_top - 0.5 * cfg.counter_thickness)
+    )
+    gx, gy = cfg.griddle_size
+    half = (0.5 * gx, 0.5 * gy, 0.5 * cfg.griddle_thickness)
+    griddle_shape = client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
+    griddle_visual = client.createVisualShape(
+        pybullet.GEOM_BOX, halfExtents=half, rgbaColor=(0.2, 0.2, 0.22, 1)
+    )
+    griddle = client.createMultiBody(0.0, griddle_shape, griddle_visual, (0.0, 0.0, -half[2]))
+    client.changeDynamics(counter, -1, lateralFriction=cfg.counter_friction)
+    client.changeDynamics(griddle, -1, lateralFriction=cfg.griddle_friction)
+    client.changeDynamics(floor, -1, lateralFriction=cfg.counter_friction)
+    return SceneBodies(floor=floor, counter=counter, griddle=griddle)
+
+
+def on_griddle_xy(cfg: SceneConfig, x: float, y: float, margin: float = 0.0) -> bool:
+    """True when the point (x, y) (m) lies over the griddle top, shrunk by ``margin`` (m)."""
+    return abs(x) <= 0.5 * cfg.griddle_size[0] - margin and abs(y) <= 0.5 * cfg.griddle_size[1] - margin

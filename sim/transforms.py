@@ -1,0 +1,125 @@
+"""Quaternion and pose helpers (wxyz everywhere; xyzw only at the pybullet boundary).
+
+All quaternions are unit ``(4,)`` arrays ``(w, x, y, z)``; rotation vectors are ``(3,)`` axis * angle
+in rad. Functions are plain numpy on single poses (the kitchen steps one pose at a time).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+IDENTITY_WXYZ = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+def to_xyzw(q_wxyz: Sequence[float]) -> tuple[float, float, float, float]:
+    """wxyz -> pybullet's xyzw order."""
+    return (float(q_wxyz[1]), float(q_wxyz[2]), float(q_wxyz[3]), float(q_wxyz[0]))
+
+
+def to_wxyz(q_xyzw: Sequence[float]) -> np.ndarray:
+    """pybullet's xyzw -> wxyz ``(4,)``."""
+    return np.array([q_xyzw[3], q_xyzw[0], q_xyzw[1], q_xyzw[2]], dtype=np.float64)
+
+
+def normalize(q: Sequence[float]) -> np.ndarray:
+    """Unit quaternion with non-negative w (the same rotation)."""
+    q = np.asarray(q, dtype=np.float64)
+    n = float(np.linalg.norm(q))
+    if not math.isfinite(n) or n < 1e-12:
+        raise ValueError(f"quaternion {list(q)} has no direction (norm {n})")
+    q = q / n
+    return -q if q[0] < 0 else q
+
+
+def multiply(a: Sequence[float], b: Sequence[float]) -> np.ndarray:
+    """Hamilton product ``a * b`` (apply b, then a) of wxyz quaternions."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )
+
+
+def conjugate(q: Sequence[float]) -> np.ndarray:
+    """Inverse of a unit quaternion."""
+    return np.array([q[0], -q[1], -q[2], -q[3]], dtype=np.float64)
+
+
+def from_axis_angle(axis: Sequence[float], angle: float) -> np.ndarray:
+    """Rotation of ``angle`` rad about ``axis`` (any length > 0), wxyz."""
+    axis = np.asarray(axis, dtype=np.float64)
+    axis = axis / np.linalg.norm(axis)
+    s = math.sin(0.5 * angle)
+    return np.array([math.cos(0.5 * angle), axis[0] * s, axis[1] * s, axis[2] * s])
+
+
+def to_rotvec(q: Sequence[float]) -> np.ndarray:
+    """Rotation vector (axis * angle, rad, angle in [0, pi]) of a unit quaternion."""
+    q = np.asarray(q, dtype=np.float64)
+    if q[0] < 0:
+        q = -q
+    v = q[1:]
+    s = float(np.linalg.norm(v))
+    if s < 1e-12:
+        return 2.0 * v
+    angle = 2.0 * math.atan2(s, q[0])
+    return v * (angle / s)
+
+
+def rotate(q: Sequence[float], v: Sequence[float]) -> np.ndarray:
+    """Vector ``v`` (3,) rotated by the unit quaternion ``q``."""
+    w = q[0]
+    u = np.asarray(q[1:], dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def slerp(a: Sequence[float], b: Sequence[float], s: float) -> np.ndarray:
+    """Spherical interpolation from ``a`` (s=0) to ``b`` (s=1) along the short arc."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    d = float(np.dot(a, b))
+    if d < 0.0:
+        b, d = -b, -d
+    if d > 0.9995:
+        out = a + s * (b - a)
+        return out / np.linalg.norm(out)
+    theta = math.acos(min(1.0, d))
+    sa = math.sin((1.0 - s) * theta) / math.sin(theta)
+    sb = math.sin(s * theta) / math.sin(theta)
+    return sa * a + sb * b
+
+
+def angle_between(a: Sequence[float], b: Sequence[float]) -> float:
+    """Rotation angle (rad, [0, pi]) taking orientation ``a`` to ``b``."""
+    d = abs(float(np.dot(a, b)))
+    return 2.0 * math.acos(min(1.0, d))
+
+
+def from_euler(ax: float, ay: float, az: float) -> np.ndarray:
+    """wxyz quaternion of extrinsic x-y-z Euler angles (rad), pybullet's convention."""
+    qx = from_axis_angle((1.0, 0.0, 0.0), ax)
+    qy = from_axis_angle((0.0, 1.0, 0.0), ay)
+    qz = from_axis_angle((0.0, 0.0, 1.0), az)
+    return multiply(qz, multiply(qy, qx))
+
+
+def matrix(q: Sequence[float]) -> np.ndarray:
+    """3x3 rotation matrix of the unit wxyz quaternion ``q`` (columns: the rotated axes)."""
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
