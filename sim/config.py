@@ -59,9 +59,7 @@ def _vec(name: str, value: tuple[float, ...], size: int) -> None:
 class SolverConfig:
     """pybullet engine settings (documented because the outcome map depends on them)."""
 
-    solver_iterations: int = (
-        50  # sequential-impulse iterations per step: stiff contact stacks (blade on griddle)
-    )
+    solver_iterations: int = 30  # sequential-impulse iterations per step (hand-tool-griddle chains)
     erp: float = 0.2  # contact error reduction (fraction of penetration removed per step)
     contact_erp: float = 0.2  # same, for the contact solver's split impulse
     friction_erp: float = 0.2  # same, for friction anchors

@@ -38,8 +38,8 @@ class WristController:
 
     def reset(self) -> None:
         """Clear the integrals."""
-        self._int_p = np.zeros(3)
-        self._int_r = np.zeros(3)
+        self._int_p = [0.0, 0.0, 0.0]
+        self._int_r = [0.0, 0.0, 0.0]
 
     def compute(
         self,
@@ -59,22 +59,33 @@ class WristController:
         ``target_*``: the reference pose and its velocity; ``dt``: the step (s).
         """
         cfg = self.cfg
-        e = target_pos - pos
-        lim_p = cfg.integral_force_limit / (self.mass * self._ki)
-        self._int_p = np.clip(self._int_p + e * dt, -lim_p, lim_p)
-        acc = self._kp * e + self._kd * (target_vel - lin_vel) + self._ki * self._int_p
-        force = self.mass * acc
+        m, inertia = self.mass, self.inertia
+        # Plain float arithmetic (this runs every physics step; numpy on 3-vectors is slow).
+        e = [float(target_pos[i] - pos[i]) for i in range(3)]
+        lim_p = cfg.integral_force_limit / (m * self._ki)
+        ip = self._int_p
+        for i in range(3):
+            ip[i] = min(lim_p, max(-lim_p, ip[i] + e[i] * dt))
+        f = [
+            m * (self._kp * e[i] + self._kd * float(target_vel[i] - lin_vel[i]) + self._ki * ip[i])
+            for i in range(3)
+        ]
         if cfg.gravity_compensation:
-            force[2] += self.mass * self.gravity
-        n = float(np.linalg.norm(force))
+            f[2] += m * self.gravity
+        n = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
         if n > cfg.max_force:
-            force *= cfg.max_force / n
+            f = [v * cfg.max_force / n for v in f]
         er = to_rotvec(multiply(target_quat, conjugate(quat)))
-        lim_r = cfg.integral_torque_limit / (self.inertia * self._rki)
-        self._int_r = np.clip(self._int_r + er * dt, -lim_r, lim_r)
-        alpha = self._rkp * er + self._rkd * (target_ang_vel - ang_vel) + self._rki * self._int_r
-        torque = self.inertia * alpha
-        n = float(np.linalg.norm(torque))
+        lim_r = cfg.integral_torque_limit / (inertia * self._rki)
+        ir = self._int_r
+        for i in range(3):
+            ir[i] = min(lim_r, max(-lim_r, ir[i] + er[i] * dt))
+        tq = [
+            inertia
+            * (self._rkp * er[i] + self._rkd * float(target_ang_vel[i] - ang_vel[i]) + self._rki * ir[i])
+            for i in range(3)
+        ]
+        n = math.sqrt(tq[0] * tq[0] + tq[1] * tq[1] + tq[2] * tq[2])
         if n > cfg.max_torque:
-            torque *= cfg.max_torque / n
-        return force, torque
+            tq = [v * cfg.max_torque / n for v in tq]
+        return np.array(f), np.array(tq)

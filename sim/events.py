@@ -153,6 +153,10 @@ class EventDetector:
         """Note that ``kind`` was let go at ``t`` with its centre at height ``z`` (m)."""
         self._released[kind] = (t, z)
 
+    def pending_releases(self) -> list[HeldObject]:
+        """Objects released under 0.5 s ago that may still turn out dropped."""
+        return list(self._released)
+
     def check_dropped(self, kind: HeldObject, t: float, vz: float, grasped_again: bool) -> Event | None:
         """An OBJECT_DROPPED event when ``kind``, released under 0.5 s ago, falls faster than 0.3 m/s."""
         if kind not in self._released:

@@ -94,8 +94,10 @@ class Hand:
 
     def finger_closure(self) -> np.ndarray:
         """Measured closure (4,) in [0, 1] per finger (mean over its joints of angle / closed angle)."""
-        q = self.joint_angles() / self._close
-        return np.clip([float(np.mean(q[list(ids)])) for ids in FINGER_JOINT_IDS], 0.0, 1.0)
+        q = [s[0] for s in self.client.getJointStates(self.body, self.joint_ids)]
+        c = self._close
+        out = [sum(q[j] / c[j] for j in ids) / len(ids) for ids in FINGER_JOINT_IDS]
+        return np.array([min(1.0, max(0.0, v)) for v in out])
 
     def cap_fingers(self, angles: np.ndarray | None) -> None:
         """Hold the fingers at most at ``angles`` (12,) rad (a grasped object's shape), None to free them."""
@@ -115,8 +117,10 @@ class Hand:
         v, w = self.client.getBaseVelocity(self.body)
         return np.array(v), np.array(w)
 
-    def apply_wrench(self, force: np.ndarray, torque: np.ndarray, position: np.ndarray) -> None:
+    def apply_wrench(
+        self, force: Sequence[float], torque: Sequence[float], position: Sequence[float]
+    ) -> None:
         """Apply ``force`` (N) at ``position`` (the palm centre, m) and ``torque`` (N m), world frame, this step."""
         c = self.client
-        c.applyExternalForce(self.body, -1, force.tolist(), position.tolist(), pybullet.WORLD_FRAME)
-        c.applyExternalTorque(self.body, -1, torque.tolist(), pybullet.WORLD_FRAME)
+        c.applyExternalForce(self.body, -1, tuple(force), tuple(position), pybullet.WORLD_FRAME)
+        c.applyExternalTorque(self.body, -1, tuple(torque), pybullet.WORLD_FRAME)

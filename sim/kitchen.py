@@ -374,8 +374,10 @@ class Kitchen:
             ref_p = prev.pos + s * (clamped - prev.pos)
             ref_q = slerp(prev.quat, quat, s)
             events.extend(self._physics_step(ref_p, ref_q, v_ff, w_ff, grip))
-            if self._episode.done:
-                break
+        # Checked once per command: a blow-up cannot raise a debounced event within one command.
+        reason = self._blow_up()
+        if reason:
+            self._abort(reason, events)
         if not self._episode.done:
             events.extend(self._command_step())
         if not self._episode.done and self._t >= cfg.max_time - 1e-9:
@@ -429,14 +431,11 @@ class Kitchen:
         c.stepSimulation()
         self._t += PHYSICS_DT
         events: list[Event] = []
-        reason = self._blow_up()
-        if reason:
-            self._abort(reason, events)
-            return events
         for change in self.grasp.update(grip):
             events.extend(self._grasp_event(change))
-        for kind, obj in ((HeldObject.CUP, self.cup), (HeldObject.SPATULA, self.spatula)):
-            vz = c.getBaseVelocity(obj.body)[0][2]
+        for kind in self.detector.pending_releases():
+            body = self.cup.body if kind is HeldObject.CUP else self.spatula.body
+            vz = c.getBaseVelocity(body)[0][2]
             ev = self.detector.check_dropped(kind, self._t, vz, self.grasp.held is kind)
             if ev is not None:
                 events.append(ev)

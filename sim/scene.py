@@ -5,7 +5,7 @@ live in one process. The griddle's top surface is the world origin's plane: z = 
 origin; it stands on the counter, so anything that leaves it ends below its top.
 
 Solver settings (see :class:`sim.config.SolverConfig`): the fixed step is ``PHYSICS_DT`` = 1/240 s with
-no substeps; 50 sequential-impulse iterations keep the hand-tool-griddle contact chain stiff;
+no substeps; 30 sequential-impulse iterations keep the hand-tool-griddle contact chain stiff;
 deterministic overlapping pairs make the same command stream give the same episode; a 2 mm contact
 breaking threshold suits the 0.8 mm blade edge; split impulse removes penetration without adding
 energy (a pancake resting on a blade does not jitter).
@@ -13,6 +13,7 @@ energy (a pancake resting on a blade does not jitter).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import pybullet
@@ -39,7 +40,29 @@ def make_client(solver: SolverConfig) -> BulletClient:
         enableConeFriction=1,
     )
     client.setGravity(0.0, 0.0, -solver.gravity)
+    # BulletClient builds a partial on every attribute access; bind the per-step calls once.
+    for name in _HOT_CALLS:
+        setattr(client, name, functools.partial(getattr(pybullet, name), physicsClientId=client._client))
     return client
+
+
+_HOT_CALLS = (
+    "stepSimulation",
+    "getBasePositionAndOrientation",
+    "getBaseVelocity",
+    "applyExternalForce",
+    "applyExternalTorque",
+    "getJointState",
+    "getJointStates",
+    "setJointMotorControl2",
+    "setJointMotorControlArray",
+    "getContactPoints",
+    "getAABB",
+    "getLinkState",
+    "getConstraintState",
+    "multiplyTransforms",
+    "invertTransform",
+)
 
 
 @dataclass(frozen=True)

@@ -76,11 +76,13 @@ def to_rotvec(q: Sequence[float]) -> np.ndarray:
 
 def rotate(q: Sequence[float], v: Sequence[float]) -> np.ndarray:
     """Vector ``v`` (3,) rotated by the unit quaternion ``q``."""
-    w = q[0]
-    u = np.asarray(q[1:], dtype=np.float64)
-    v = np.asarray(v, dtype=np.float64)
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    # Plain float arithmetic: this runs several times per physics step, where numpy's cross is slow.
+    w, x, y, z = float(q[0]), float(q[1]), float(q[2]), float(q[3])
+    vx, vy, vz = float(v[0]), float(v[1]), float(v[2])
+    tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+    return np.array(
+        [vx + w * tx + y * tz - z * ty, vy + w * ty + z * tx - x * tz, vz + w * tz + x * ty - y * tx]
+    )
 
 
 def slerp(a: Sequence[float], b: Sequence[float], s: float) -> np.ndarray:
