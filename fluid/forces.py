@@ -1,0 +1,259 @@
+"""Per-particle SPH terms shared by both solvers (``ti.func``, called from the solvers' kernels).
+
+Density (paper eq. 4), the forces of eq. (1): pressure (eq. 5, symmetric form), viscosity (eq. 6),
+surface tension from the colour field, gravity; boundary support from Akinci particles and analytic
+walls; and the reaction of the fluid on the rigid bodies (two-way coupling).
+"""
+
+import taichi as ti
+
+from .kernels import (
+    poly6,
+    poly6_grad,
+    poly6_lap,
+    spiky_grad,
+    vec3,
+    visc_lap,
+    wall_phi_poly6,
+    wall_slice_poly6,
+    wall_slice_spiky,
+    wall_visc_lap,
+)
+from .walls import box_face
+
+
+@ti.func
+def fluid_pos(st: ti.template(), predicted: ti.template(), par: ti.i32, j: ti.i32) -> vec3:
+    """Position of fluid particle j: current, or predicted (PCISPH buffer ``par``)."""
+    res = ti.Vector([0.0, 0.0, 0.0])
+    res = st.xp[par, j] if ti.static(predicted) else st.x[j]
+    return res
+
+
+@ti.func
+def density_at(st: ti.template(), i: ti.i32, xi: vec3, predicted: ti.template(), par: ti.i32) -> ti.f32:
+    """rho_i = sum_j m_j W_poly6(x_i - x_j)  (paper eq. 4), self term included, plus boundary support.
+
+    Boundary particles add ``psi_b W_ib`` (Akinci et al. 2012, eq. 6); static walls ``rho0 Phi(d)``
+    (the closed-form half-space integral of the same kernel, see fluid.kernels).
+    """
+    h = st.h
+    r_i = st.mass * poly6(0.0, h)
+    for k in range(st.nbc[i]):
+        r = xi - fluid_pos(st, predicted, par, st.nbl[i, k])
+        r_i += st.mass * poly6(r.dot(r), h)
+    for k in range(st.bnbc[i]):
+        b = st.bnbl[i, k]
+        r = xi - st.bx[b]
+        r_i += st.bpsi[b] * poly6(r.dot(r), h)
+    r_i += st.rho0 * wall_fraction(st, xi)
+    return r_i
+
+
+@ti.func
+def wall_fraction(st: ti.template(), xi: vec3) -> ti.f32:
+    """Fraction of the kernel support of xi inside static walls, ``int_solid W dV`` [1].
+
+    One plane: ``s Phi(d)``. A container combines its faces as ``1 - prod_f (1 - s Phi(d_f))``, exact
+    for a separable kernel and within 1.5 % of the lattice sum in edges and corners (a plain sum
+    over-supports corners by 9 %). ``s = st.wall_scale`` calibrates the continuum to the emission
+    lattice, so a lattice particle next to a face has exactly rho0 (as the particle mass is
+    calibrated to the lattice in the bulk).
+    """
+    h = st.h
+    total = 0.0
+    for w in range(st.meta[0]):
+        keep = 1.0
+        for f in range(6):
+            d, _nrm, act = box_face(xi, st.box_lo[w], st.box_hi[w], st.box_kind[w], f)
+            if act == 1 and d < h:
+                keep *= 1.0 - st.wall_scale * wall_phi_poly6(d, h)
+        total += 1.0 - keep
+    return total
+
+
+@ti.func
+def wall_hydrostatic(st: ti.template(), d: ti.f32, nrm: vec3) -> ti.f32:
+    """Hydrostatic part of the wall pressure (Adami et al. 2012, eq. 27): rho0 (-g . n) 2d for the
+    mirror point 2d behind the particle, when gravity presses the fluid onto the wall [Pa]."""
+    return st.rho0 * ti.max(-ti.Vector(st.gravity).dot(nrm), 0.0) * 2.0 * ti.max(d, 0.0)
+
+
+@ti.func
+def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight: ti.f32, dt: ti.f32) -> vec3:
+    """Explicit part of eq. (1) for particle i: (-grad p + f_surface) / rho_i + g  [m/s^2].
+
+    - pressure (``with_pressure``, WCSPH): the symmetric, momentum-conserving form of eq. (5),
+      ``-sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2) grad W_spiky`` (Monaghan 1992). Boundary particles
+      (Akinci et al. 2012, eq. 10) and walls enter the same symmetric form with rho_b = rho0 and the
+      boundary pressure ``p_b = max(p_i, Shepard average of the neighbours' p)``, plus the
+      hydrostatic head for walls (Adami et al. 2012). Mirroring p_b = p_i alone lets a particle with
+      p_i = 0 be pressed into the wall by its neighbours; the extrapolation alone makes the wall
+      deaf to the particle's own pressure, which stalls PCISPH's per-particle correction.
+    - surface tension from the colour field c = sum_j m_j/rho_j W_poly6 (Mueller et al. 2003,
+      eq. 15-19; Kelager 2006, sec. 4.6): f = -sigma lap(c) n/|n| where |n| = |grad c| > threshold;
+      boundaries count as fluid in the colour field (the wall wets).
+
+    Also prepares the implicit viscosity step (eq. 6, see :func:`viscosity_jacobi`): writes the
+    diagonal ``vdiag_i = dt mu/rho_i (sum_j V_j lap W_ij + boundary terms)`` and the boundary
+    velocity term ``vbnd_i``. Adds ``weight`` times the reaction of every boundary pressure contact
+    to its body's force and torque (Akinci et al. 2012, eq. 11).
+    """
+    h = st.h
+    m = st.mass
+    c6 = 315.0 / (256.0 * h**9)
+    xi = st.x[i]
+    ri = st.rho[i]
+    dpi = 0.0
+    if ti.static(with_pressure):
+        dpi = st.p[i] / (ri * ri)
+    diag = 0.0
+    vb_sum = ti.Vector([0.0, 0.0, 0.0])
+    a_pres = ti.Vector([0.0, 0.0, 0.0])
+    ncol = ti.Vector([0.0, 0.0, 0.0])
+    lapc = m / ri * poly6_lap(0.0, h)
+    w0 = m / ri * poly6(0.0, h)
+    sh_w = w0  # Shepard weights and weighted pressures for the boundary pressure
+    sh_p = w0 * st.p[i]
+    for k in range(st.nbc[i]):
+        j = st.nbl[i, k]
+        r = xi - st.x[j]
+        r2 = r.dot(r)
+        rl = ti.sqrt(r2)
+        rj = st.rho[j]
+        vol_j = m / rj
+        diag += vol_j * visc_lap(rl, h)
+        ncol += vol_j * poly6_grad(r, r2, h)
+        lapc += vol_j * poly6_lap(r2, h)
+        if ti.static(with_pressure):
+            a_pres -= m * (dpi + st.p[j] / (rj * rj)) * spiky_grad(r, rl, h)
+            wj = vol_j * poly6(r2, h)
+            sh_w += wj
+            sh_p += wj * st.p[j]
+    dpb = 0.0
+    if ti.static(with_pressure):
+        dpb = ti.max(st.p[i], sh_p / sh_w) / (st.rho0 * st.rho0)
+    for k in range(st.bnbc[i]):
+        b = st.bnbl[i, k]
+        r = xi - st.bx[b]
+        r2 = r.dot(r)
+        rl = ti.sqrt(r2)
+        vol_b = st.bpsi[b] / st.rho0
+        body = st.bbody[b]
+        cb = st.body_friction[body] * vol_b * visc_lap(rl, h)
+        diag += cb
+        vb_sum += cb * st.bv[b]
+        ncol += vol_b * poly6_grad(r, r2, h)
+        lapc += vol_b * poly6_lap(r2, h)
+        if ti.static(with_pressure):
+            ap = -st.bpsi[b] * (dpi + dpb) * spiky_grad(r, rl, h)
+            a_pres += ap
+            f_body = -weight * m * ap
+            st.body_force[body] += f_body
+            st.body_torque[body] += (st.bx[b] - st.body_cur[body]).cross(f_body)
+    for w in range(st.meta[0]):
+        for f in range(6):
+            d, nrm, act = box_face(xi, st.box_lo[w], st.box_hi[w], st.box_kind[w], f)
+            if act == 1 and d < h:
+                diag += st.box_friction[w] * wall_visc_lap(d, h)
+                ncol -= wall_slice_poly6(d, h) * nrm
+                if ti.abs(d) < h:
+                    lapc += 8.0 * c6 * d * (h * h - d * d) ** 3
+                if ti.static(with_pressure):
+                    dpw = dpb + wall_hydrostatic(st, d, nrm) / (st.rho0 * st.rho0)
+                    a_pres += st.rho0 * (dpi + dpw) * wall_slice_spiky(d, h) * nrm
+    k_visc = dt * st.mu / ri
+    st.vdiag[i] = k_visc * diag
+    st.vbnd[i] = k_visc * vb_sum
+    a = ti.Vector(st.gravity) + a_pres
+    nn = ncol.norm()
+    if ti.static(st.sigma > 0.0) and nn > st.threshold:
+        a -= st.sigma * lapc * ncol / (nn * ri)
+    return a
+
+
+@ti.func
+def viscosity_jacobi(st: ti.template(), i: ti.i32, src: ti.i32, dt: ti.f32) -> vec3:
+    """One Jacobi sweep of backward-Euler viscosity, eq. (6) integrated implicitly:
+
+    ``u_i (1 + D_i) = u*_i + dt mu/rho_i (sum_j V_j lap W_ij u_j + sum_b V_b lap W_ib u_b)``,
+    with ``D_i`` the sum of all those coefficients (walls at rest add to ``D_i`` only). Each sweep
+    is a convex combination of velocities, so it is stable at any dt (no explicit viscous time-step
+    limit); a few sweeps converge for the moderate ``D_i`` of a CFL step (cf. Weiler et al. 2018,
+    who solve the same backward-Euler system with CG).
+    """
+    h = st.h
+    k_visc = dt * st.mu / st.rho[i]
+    xi = st.x[i]
+    acc = st.vstar[i] + st.vbnd[i]
+    for k in range(st.nbc[i]):
+        j = st.nbl[i, k]
+        r = xi - st.x[j]
+        acc += k_visc * st.mass / st.rho[j] * visc_lap(r.norm(), h) * st.vit[src, j]
+    return acc / (1.0 + st.vdiag[i])
+
+
+@ti.func
+def viscosity_reaction(st: ti.template(), i: ti.i32, vi: vec3, weight: ti.f32):
+    """Viscous force of particle i (velocity vi after the implicit step) on the bodies it touches:
+    the opposite of ``m_i mu/rho_i V_b lap W_ib (u_b - u_i)`` (eq. 6; Akinci et al. 2012, eq. 11)."""
+    h = st.h
+    xi = st.x[i]
+    c = st.mass * st.mu / st.rho[i]
+    for k in range(st.bnbc[i]):
+        b = st.bnbl[i, k]
+        r = xi - st.bx[b]
+        body = st.bbody[b]
+        vol_b = st.bpsi[b] / st.rho0
+        f_body = -weight * c * st.body_friction[body] * vol_b * visc_lap(r.norm(), h) * (st.bv[b] - vi)
+        st.body_force[body] += f_body
+        st.body_torque[body] += (st.bx[b] - st.body_cur[body]).cross(f_body)
+
+
+@ti.func
+def pcisph_pressure_at(
+    st: ti.template(), i: ti.i32, par: ti.i32, weight: ti.f32, react: ti.template()
+) -> vec3:
+    """PCISPH pressure acceleration at predicted positions (Solenthaler & Pajarola 2009, eq. 5, rho ~ rho0):
+    ``-sum_j m (p_i + p_j)/rho0^2 grad W_poly6(x*_i - x*_j)``. The gradient is that of the density
+    kernel: the correction loop is then a Jacobi iteration on a symmetric positive semi-definite
+    system (the mixed poly6-density/spiky-pressure operator is not symmetric and its iteration
+    diverges on checkerboard modes); boundaries as in :func:`forces_at`
+    (Akinci et al. 2012, eq. 10, with the extrapolated boundary pressure, stored in ``pbar``).
+
+    With ``react`` the boundary part's reaction is added (times weight) to the bodies' wrench.
+    """
+    h = st.h
+    inv = 1.0 / (st.rho0 * st.rho0)
+    xi = st.xp[par, i]
+    pi_ = st.p[i]
+    a = ti.Vector([0.0, 0.0, 0.0])
+    sh_w = poly6(0.0, h)
+    sh_p = sh_w * pi_
+    for k in range(st.nbc[i]):
+        j = st.nbl[i, k]
+        r = xi - st.xp[par, j]
+        r2 = r.dot(r)
+        a -= st.mass * (pi_ + st.p[j]) * inv * poly6_grad(r, r2, h)
+        wj = poly6(r2, h)
+        sh_w += wj
+        sh_p += wj * st.p[j]
+    pb = ti.max(pi_, sh_p / sh_w)
+    st.pbar[i] = pb
+    for k in range(st.bnbc[i]):
+        b = st.bnbl[i, k]
+        r = xi - st.bx[b]
+        ab = -st.bpsi[b] * (pi_ + pb) * inv * poly6_grad(r, r.dot(r), h)
+        a += ab
+        if ti.static(react):
+            body = st.bbody[b]
+            f_body = -weight * st.mass * ab
+            st.body_force[body] += f_body
+            st.body_torque[body] += (st.bx[b] - st.body_cur[body]).cross(f_body)
+    for w in range(st.meta[0]):
+        for f in range(6):
+            d, nrm, act = box_face(xi, st.box_lo[w], st.box_hi[w], st.box_kind[w], f)
+            if act == 1 and d < h:
+                pw = pb + wall_hydrostatic(st, d, nrm)
+                a += st.rho0 * (pi_ + pw) * inv * wall_slice_poly6(d, h) * nrm
+    return a

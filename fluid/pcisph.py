@@ -1,0 +1,141 @@
+"""Predictive-corrective incompressible SPH (Solenthaler & Pajarola 2009), the paper's future work.
+
+Per substep: non-pressure accelerations from the shared force pass; then iterate (S&P 2009, Alg. 1):
+predict positions with the current pressure acceleration, predict the density there, correct
+``p += delta (rho* - rho0)``, recompute the pressure acceleration, until the mean compression is
+below the tolerance. The pressure starts from the previous substep's (a warm start, as in IISPH and
+DFSPH): S&P start from p = 0, which needs as many iterations as a column has particle layers just to
+rebuild the hydrostatic pressure. ``delta`` (S&P 2009, eq. 8) is precomputed for a particle with a
+filled neighbourhood on the emission lattice. One kernel launch to prepare, one per iteration, one
+to finish.
+"""
+
+import numpy as np
+import taichi as ti
+
+from . import stages
+from .forces import density_at, pcisph_pressure_at, viscosity_reaction
+from .kernels import lattice_offsets, poly6_grad, poly6_grad_np
+from .state import FluidState
+from .wcsph import WCSPHSolver
+
+
+def delta_sum(spacing: float, h: float) -> float:
+    """Denominator of eq. (8) without beta: sum grad W . sum grad W + sum (grad W . grad W).
+
+    Evaluated on the prototype lattice neighbourhood, with the poly6 gradient (PCISPH's pressure
+    force uses the density kernel's gradient, see fluid.forces.pcisph_pressure_at).
+    """
+    off = lattice_offsets(spacing, h)
+    off = off[np.linalg.norm(off, axis=1) > 0]
+    g6 = poly6_grad_np(off, h)
+    return float(np.dot(g6.sum(axis=0), g6.sum(axis=0)) + np.sum(g6 * g6))
+
+
+def pcisph_delta(dt: float, mass: float, rho0: float, dsum: float) -> float:
+    """delta = omega / (beta dsum), beta = 2 (dt m / rho0)^2  (S&P 2009, eq. 8) [Pa m^3/kg].
+
+    omega = 0.5 under-relaxes the correction: with the full S&P delta the iteration amplifies
+    high-frequency pressure modes next to walls (its eigenvalues exceed 2), with 0.5 it converges.
+    """
+    beta = 2.0 * (dt * mass / rho0) ** 2
+    return 0.5 / (beta * dsum)
+
+
+@ti.data_oriented
+class PCISPHSolver(WCSPHSolver):
+    """PCISPH behind the same substep interface as :class:`fluid.wcsph.WCSPHSolver` (shares its
+    grids, density, explicit forces and implicit viscosity; replaces the equation of state by the
+    predictive-corrective pressure loop)."""
+
+    wcsph = False
+
+    def __init__(
+        self,
+        st: FluidState,
+        viscosity_sweeps: int,
+        spacing: float,
+        tolerance: float,
+        min_iter: int,
+        max_iter: int,
+    ):
+        super().__init__(st, viscosity_sweeps)
+        self.dsum = delta_sum(spacing, st.h)
+        self.tolerance = tolerance
+        self.min_iter = min_iter
+        self.max_iter = max_iter
+
+    @ti.kernel
+    def _start(self, n: ti.i32, src: ti.i32, dt: ti.f32):
+        st = self.st
+        for i in range(n):
+            vi = st.vit[src, i]  # velocity with all non-pressure forces
+            st.acc[i] = (vi - st.v[i]) / dt
+            st.xp[0, i], _ = stages.project(st, st.x[i] + dt * vi, vi)
+        for i in range(n):  # warm start: pressure of the previous substep (hydrostatic part persists)
+            ap = pcisph_pressure_at(st, i, 0, 0.0, False)
+            st.ap[i] = ap
+            vp = st.v[i] + dt * (st.acc[i] + ap)
+            st.xp[1, i], _ = stages.project(st, st.x[i] + dt * vp, vp)
+
+    @ti.kernel
+    def _iterate(self, n: ti.i32, par: ti.i32, dt: ti.f32, delta: ti.f32) -> ti.f32:
+        st = self.st
+        for i in range(n):
+            r = density_at(st, i, st.xp[par, i], True, par)  # predicted density
+            st.rho[i] = r
+            e = r - st.rho0
+            st.p[i] = ti.max(st.p[i] + delta * e, 0.0)  # pressure correction (S&P 2009, eq. 8)
+            st.red[3] += ti.max(e, 0.0) / st.rho0
+        for i in range(n):
+            ap = pcisph_pressure_at(st, i, par, 0.0, False)
+            st.ap[i] = ap
+            vp = st.v[i] + dt * (st.acc[i] + ap)
+            st.xp[1 - par, i], _ = stages.project(st, st.x[i] + dt * vp, vp)
+        e_mean = st.red[3] / ti.max(n, 1)
+        st.red[3] = 0.0
+        return e_mean
+
+    @ti.kernel
+    def _finish_pcisph(self, n: ti.i32, src: ti.i32, par: ti.i32, dt: ti.f32, weight: ti.f32) -> ti.f32:
+        st = self.st
+        for i in range(n):
+            if st.bnbc[i] > 0:
+                viscosity_reaction(st, i, st.vit[src, i], weight)
+                self._boundary_reaction(i, par, weight)
+            stages.integrate(st, i, dt, st.acc[i] + st.ap[i], st.rho[i])
+        return stages.finish_substep(st, n)
+
+    @ti.func
+    def _boundary_reaction(self, i: ti.i32, par: ti.i32, weight: ti.f32):
+        """Reaction of the boundary pressure force on the bodies (Akinci et al. 2012, eq. 11)."""
+        st = self.st
+        inv = 1.0 / (st.rho0 * st.rho0)
+        xi = st.xp[par, i]
+        for k in range(st.bnbc[i]):
+            b = st.bnbl[i, k]
+            r = xi - st.bx[b]
+            ab = -st.bpsi[b] * (st.p[i] + st.pbar[i]) * inv * poly6_grad(r, r.dot(r), st.h)
+            body = st.bbody[b]
+            f_body = -weight * st.mass * ab
+            st.body_force[body] += f_body
+            st.body_torque[body] += (st.bx[b] - st.body_cur[body]).cross(f_body)
+
+    def substep(self, n: int, nb: int, dt: float, tau: float, weight: float) -> float:
+        """Advance n particles by dt [s]; returns the max speed [m/s] or -1 - index of a bad particle.
+
+        The loop stops at the tolerance or at the iteration limit (as in S&P 2009).
+        """
+        delta = pcisph_delta(dt, self.st.mass, self.st.rho0, self.dsum)
+        self._prepare(n, nb, dt, tau, weight)
+        src = self._viscous_sweeps(n, dt)
+        self._start(n, src, dt)
+        par, it = 1, 0
+        while True:
+            err = self._iterate(n, par, dt, delta)
+            it += 1
+            if it >= self.max_iter or (it >= self.min_iter and err <= self.tolerance):
+                break
+            par = 1 - par
+        self.last_iterations += it
+        return self._finish_pcisph(n, src, par, dt, weight)

@@ -1,0 +1,118 @@
+"""The FluidWorld API the kitchen uses: emission, removal, queries, stepping, errors."""
+
+import numpy as np
+import pytest
+from fluid_helpers import small_config
+
+import fluid
+from fluid import FluidWorld, NonFiniteStateError, presets
+
+
+def test_init_backend_is_idempotent_and_refuses_a_switch():
+    assert fluid.init_backend() == "cpu"
+    assert fluid.init_backend("cpu") == "cpu"
+    with pytest.raises(RuntimeError, match="already initialised"):
+        fluid.init_backend("cuda")
+
+
+def test_emit_box_fills_a_lattice_at_the_spacing():
+    w = FluidWorld(small_config())
+    n = w.emit_box((0.0, 0.0, 0.0), (0.03, 0.02, 0.01), velocity=(0.1, 0.0, 0.0))
+    assert n == 6 * 4 * 2 == w.num_particles
+    x = w.positions()
+    assert x.dtype == np.float64 and x.shape == (n, 3)
+    assert x.min(axis=0) == pytest.approx([0.0025, 0.0025, 0.0025])
+    assert x.max(axis=0) == pytest.approx([0.0275, 0.0175, 0.0075])
+    assert np.allclose(w.velocities(), [0.1, 0.0, 0.0])
+    d = np.linalg.norm(x[:, None] - x[None], axis=-1) + np.eye(n)
+    assert d.min() == pytest.approx(w.spacing)
+    assert w.particle_volume == pytest.approx(w.spacing**3, rel=0.02)
+
+
+def test_emission_errors_capacity_and_overlap():
+    w = FluidWorld(small_config(capacity=100))
+    with pytest.raises(ValueError, match="capacity"):
+        w.emit_box((0.0, 0.0, 0.0), (0.05, 0.05, 0.05))
+    assert w.num_particles == 0
+    w.add_static_box_boundary((-0.05, -0.05, -0.02), (0.05, 0.05, 0.0), inside=False)  # a plate
+    with pytest.raises(ValueError, match="inside solid static box 0"):
+        w.emit_box((0.0, 0.0, -0.01), (0.01, 0.01, 0.01))
+    w.add_static_box_boundary((-0.08, -0.08, -0.04), (0.08, 0.08, 0.12), inside=True)  # container
+    with pytest.raises(ValueError, match="outside container static box 1"):
+        w.emit_points(np.array([[0.0, 0.0, 0.13]]))
+    with pytest.raises(ValueError, match="outside the domain"):
+        w.emit_points(np.array([[0.0, 0.0, 0.5]]))
+    bid = w.add_rigid_body("paddle", fluid.sample_box_surface((0.01, 0.01, 0.01), w.spacing))
+    w.set_body_state(bid, (0.03, 0.03, 0.03), (1, 0, 0, 0), (0, 0, 0), (0, 0, 0))
+    with pytest.raises(ValueError, match="paddle"):
+        w.emit_points(np.array([[0.03, 0.03, 0.04]]))
+    with pytest.raises(ValueError, match="finite"):
+        w.emit_points(np.array([[0.0, np.nan, 0.05]]))
+    assert w.emit_points(np.array([[0.0, 0.0, 0.05]])) == 1
+
+
+def test_remove_compacts_and_region_queries():
+    w = FluidWorld(small_config())
+    w.emit_box((0.0, 0.0, 0.0), (0.04, 0.01, 0.01))
+    x = w.positions()
+    left = w.mask_in_box((-1, -1, -1), (0.02, 1, 1))
+    assert w.count_in_box((-1, -1, -1), (0.02, 1, 1)) == left.sum() == 4 * 2 * 2
+    assert w.remove(left) == 16
+    assert w.num_particles == len(x) - 16
+    assert np.allclose(w.positions(), x[~left])
+    with pytest.raises(ValueError, match="mask"):
+        w.remove(np.ones(3, dtype=bool))
+
+
+def test_step_validates_dt_and_fixed_substeps_against_cfl():
+    w = FluidWorld(small_config())
+    w.emit_box((0.0, 0.0, 0.0), (0.02, 0.02, 0.02))
+    for bad in (0.0, -1e-3, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="dt"):
+            w.step(bad)
+    lim = w.cfl_limit()
+    with pytest.raises(ValueError, match="CFL limit"):
+        w.step(10 * lim, substeps=2)
+    info = w.step(1 / 240)
+    assert info.substeps == int(np.ceil((1 / 240) / lim - 1e-9))
+    assert info.dt_max <= lim * (1 + 1e-9)
+    assert info.max_neighbors <= w.config.max_neighbors
+    lim = w.cfl_limit()  # the fluid moves now: a new limit
+    info = w.step(4 * lim, substeps=4)
+    assert info.substeps == 4 and info.dt_min == pytest.approx(lim)
+
+
+def test_a_lone_particle_falls_ballistically():
+    w = FluidWorld(small_config(preset=presets.WATER))
+    w.emit_points(np.array([[0.0, 0.0, 0.1]]), np.array([[0.2, 0.0, 0.0]]))
+    for _ in range(24):
+        w.step(1 / 240)
+    t = 0.1
+    assert w.positions()[0] == pytest.approx([0.2 * t, 0.0, 0.1 - 0.5 * 9.81 * t * t], abs=2e-4)
+
+
+def test_non_finite_step_names_step_and_particle():
+    w = FluidWorld(small_config(gravity=(0.0, 0.0, -1e38)))
+    w.emit_box((0.0, 0.0, 0.0), (0.01, 0.01, 0.01))
+    with pytest.raises(NonFiniteStateError, match=r"step 0, substep 0 .*particle \d+") as exc:
+        w.step(5e-5, substeps=1)
+    assert exc.value.step == 0 and 0 <= exc.value.particle < 8
+    with pytest.raises(NonFiniteStateError, match="step 0"):
+        w.step(1e-3)  # the failed step did not count; the state stays flagged
+
+
+def test_two_worlds_live_side_by_side():
+    a = FluidWorld(small_config())
+    b = FluidWorld(small_config(preset=presets.BATTER))
+    a.emit_box((0.0, 0.0, 0.0), (0.02, 0.02, 0.02))
+    b.emit_box((0.0, 0.0, 0.05), (0.01, 0.01, 0.06))
+    xa = a.positions()
+    b.step(1 / 240)
+    assert np.array_equal(a.positions(), xa)
+    assert b.num_particles == 8 and a.num_particles == 64
+    assert b.particle_mass == pytest.approx(
+        a.particle_mass * presets.BATTER.rest_density / presets.WATER.rest_density
+    )
+    a.close()
+    b.step(1 / 240)
+    assert np.all(np.isfinite(b.positions()))
