@@ -21,6 +21,14 @@ from sim.config import KitchenConfig
 from sim.cup import Cup
 from sim.transforms import matrix
 
+CUP_WALL_FRICTION = 0.1
+"""Scale of the fluid's viscous drag on the cup wall (0 free slip, 1 no-slip)."""
+SLEEP_SPEED = 0.003
+"""m/s; the fluid sleeps while its fastest particle is slower than this and the cup rests."""
+SLEEP_CUP_SPEED = 0.002
+"""m/s, the cup's speed below which it counts as resting."""
+SLEEP_CUP_SPIN = 0.02
+"""rad/s, the cup's angular speed below which it counts as resting."""
 ON_GRIDDLE_HEIGHT = 0.025
 """m above the griddle top below which batter over the griddle counts as on it."""
 
@@ -49,14 +57,20 @@ class Batter:
         self.cup = cup
         self.cfg = cfg
         points = fluid.sample_cylinder_cup(cc.radius, cc.height, self.spacing)
-        self.cup_id = w.add_rigid_body("cup", points)
+        # A glazed cup: batter slips along its wall (the boundary's drag scale; 1 would be no-slip).
+        self.cup_id = w.add_rigid_body("cup", points, friction=CUP_WALL_FRICTION)
         self._sync_cup()
         origin, _ = cup.pose()
+        # A full spacing clear of the cup's boundary particles (emit_cylinder keeps centres half a
+        # spacing inside the radius): closer, the first step's pressure erupts out of the cup.
         self.initial_particles = w.emit_cylinder(
-            origin + np.array([0.0, 0.0, 0.5 * self.spacing]), cc.radius, bc.fill_height
+            origin + np.array([0.0, 0.0, self.spacing]), cc.radius - 0.5 * self.spacing, bc.fill_height
         )
         self.spilled = 0
         self.cooked = 0
+        self.sleeping_steps = 0
+        self._max_speed = np.inf
+        self._wrench: tuple[np.ndarray, np.ndarray] | None = None
 
     def _sync_cup(self) -> None:
         origin, q = self.cup.pose()
@@ -67,10 +81,21 @@ class Batter:
 
     def step(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Move the cup boundary to the cup's pose, step the fluid ``dt`` s; returns the fluid's force (3,)
-        N and torque (3,) N m on the cup about its origin, world frame."""
+        N and torque (3,) N m on the cup about its origin, world frame.
+
+        The fluid sleeps (is not stepped, its last wrench stands) while the cup is at rest and every
+        particle moves slower than ``SLEEP_SPEED``: nothing would change, as pybullet's resting bodies.
+        """
+        v, w = self.cup.velocity()
+        resting = float(np.linalg.norm(v)) < SLEEP_CUP_SPEED and float(np.linalg.norm(w)) < SLEEP_CUP_SPIN
+        if resting and self._max_speed < SLEEP_SPEED and self._wrench is not None:
+            self.sleeping_steps += 1
+            return self._wrench
         self._sync_cup()
-        self.world.step(dt)
-        return self.world.body_wrench(self.cup_id)
+        info = self.world.step(dt)
+        self._max_speed = float(info.max_speed)
+        self._wrench = self.world.body_wrench(self.cup_id)
+        return self._wrench
 
     def _classify(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         p = self.world.positions()
@@ -79,8 +104,8 @@ class Batter:
         cc = self.cfg.cup
         r = np.hypot(local[:, 0], local[:, 1])
         in_cup = (
-            (r < cc.radius + 0.5 * self.spacing)
-            & (local[:, 2] > -self.spacing)
+            (r < cc.radius + cc.wall + self.spacing)
+            & (local[:, 2] > -2.0 * self.spacing)
             & (local[:, 2] < cc.height + self.spacing)
         )
         gx, gy = self.cfg.scene.griddle_size

@@ -89,7 +89,7 @@ class SceneConfig:
         0.8  # Coulomb friction of the griddle (pybullet multiplies the two coefficients)
     )
     counter_friction: float = 0.6
-    workspace_lo: tuple[float, float, float] = (-0.45, -0.4, -0.02)  # m, lower corner of the hand workspace
+    workspace_lo: tuple[float, float, float] = (-0.45, -0.45, -0.02)  # m, lower corner of the hand workspace
     workspace_hi: tuple[float, float, float] = (0.45, 0.4, 0.45)  # m, upper corner
 
     def __post_init__(self) -> None:

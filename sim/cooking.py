@@ -102,6 +102,7 @@ class SettleClock:
         self.cfg = cfg
         self._slow_since: float | None = None
         self._pour_stopped_at: float | None = None
+        self._in_cup = -1
 
     def pour_stopped(self, t: float) -> None:
         """The pour stopped at ``t`` (s); restarting a pour is :meth:`pour_started`."""
@@ -110,12 +111,18 @@ class SettleClock:
     def pour_started(self) -> None:
         self._pour_stopped_at = None
 
-    def ready(self, t: float, mean_speed: float, on_griddle: int, in_flight: int) -> bool:
-        """True when the batter (``on_griddle`` particles, mean speed m/s) should become a pancake."""
+    def ready(self, t: float, mean_speed: float, on_griddle: int, in_flight: int, in_cup: int) -> bool:
+        """True when the batter (``on_griddle`` particles, mean speed m/s) should become a pancake.
+
+        Settled means: nothing in flight, the cup's content unchanged (no pour under way) and the
+        batter on the griddle slower than ``settle_speed``, all for ``settle_time``.
+        """
         if on_griddle < self.cfg.min_particles:
             self._slow_since = None
             return False
-        if mean_speed < self.cfg.settle_speed and in_flight == 0:
+        steady = in_cup == self._in_cup
+        self._in_cup = in_cup
+        if mean_speed < self.cfg.settle_speed and in_flight == 0 and steady:
             if self._slow_since is None:
                 self._slow_since = t
             if t - self._slow_since >= self.cfg.settle_time:

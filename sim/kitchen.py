@@ -476,7 +476,9 @@ class Kitchen:
             return events
         self._counts = self._fluid_counts()
         k = self._counts
-        if self.pancake is None and self.settle.ready(self._t, k.griddle_speed, k.on_griddle, k.in_flight):
+        if self.pancake is None and self.settle.ready(
+            self._t, k.griddle_speed, k.on_griddle, k.in_flight, k.in_cup
+        ):
             events.append(self._cook())
         return events
 

@@ -210,6 +210,78 @@ def _pose_at(keys: Sequence[KeyPose], t: float) -> tuple[np.ndarray, np.ndarray]
     return np.asarray(keys[-1].position), np.asarray(keys[-1].quat)
 
 
+CUP_GRASP_QUAT = from_axis_angle((1.0, 0.0, 0.0), math.pi / 2)
+"""Palm facing +y (towards the cup from its -y side), fingers along +x, thumb up."""
+
+
+def cup_grasp_keys(cfg: KitchenConfig, start: Sequence[float], t0: float = 0.0) -> list[KeyPose]:
+    """Take the cup from the counter: approach from -y, close round it, lift it 0.12 m."""
+    cc, hand = cfg.cup, cfg.hand
+    x, y = cc.position
+    z = cfg.scene.counter_top_z + cc.wall + 0.45 * cc.height
+    palm_y = y - cc.radius - cc.wall - 0.5 * hand.palm_size[2] - 0.002
+    touch = np.array([x - 0.03, palm_y, z])
+    away = touch + np.array([0.0, -0.07, 0.0])
+    high = away + np.array([0.0, 0.0, 0.15])
+    lifted = touch + np.array([0.0, 0.0, 0.12])
+    q = CUP_GRASP_QUAT
+    start = np.asarray(start, dtype=np.float64)
+    q_start = np.array([1.0, 0.0, 0.0, 0.0])
+    return [
+        KeyPose(t0, start, q_start, 0.0),
+        KeyPose(t0 + 0.8, high, q, 0.0),  # round behind the cup, turning on the way
+        KeyPose(t0 + 1.3, away, q, 0.0),
+        KeyPose(t0 + 1.7, touch, q, 0.0),
+        KeyPose(t0 + 2.1, touch, q, 1.0),
+        KeyPose(t0 + 2.2, touch, q, 1.0),
+        KeyPose(t0 + 2.8, lifted, q, 1.0),
+    ]
+
+
+def pour_keys(
+    rel: tuple[np.ndarray, np.ndarray],
+    spot: Sequence[float],
+    height: float,
+    start_pos: Sequence[float],
+    start_quat: Sequence[float],
+    t0: float,
+    tilt: float = math.radians(130),
+    tilt_time: float = 1.2,
+    hold: float = 1.5,
+) -> list[KeyPose]:
+    """Carry the held cup (pose ``rel`` in the palm) over ``spot`` (x, y) m with its bottom ``height`` m
+    above the griddle, tilt it by ``tilt`` rad about -x (the mouth towards +y) in ``tilt_time`` s, hold,
+    and set it upright again. The batter's fall point is the physics' business."""
+    cup_p = np.array([spot[0], spot[1] - 0.04, height])
+    upright = hand_for_object(cup_p, np.array([1.0, 0.0, 0.0, 0.0]), rel[0], rel[1])
+    tilted = hand_for_object(cup_p, from_axis_angle((1.0, 0.0, 0.0), -tilt), rel[0], rel[1])
+    return [
+        KeyPose(t0, start_pos, start_quat, 1.0),
+        KeyPose(t0 + 1.0, upright[0], upright[1], 1.0),
+        KeyPose(t0 + 1.0 + tilt_time, tilted[0], tilted[1], 1.0),
+        KeyPose(t0 + 1.0 + tilt_time + hold, tilted[0], tilted[1], 1.0),
+        KeyPose(t0 + 1.6 + tilt_time + hold, upright[0], upright[1], 1.0),
+    ]
+
+
+def play_pour(
+    kitchen: Kitchen, spot: Sequence[float], height: float, seed: int = 0, cook_wait: float = 3.0, **kw: float
+) -> list[PhaseResult]:
+    """Reset ``kitchen`` (a pour-phase config), take the cup and pour with :func:`pour_keys`, then wait
+    up to ``cook_wait`` s for the pancake to form; returns the judged results."""
+    cfg = kitchen.config
+    st = kitchen.reset(seed)
+    kitchen.run(interpolate(cup_grasp_keys(cfg, st.hand_pos), cfg.command_dt))
+    st = kitchen.state
+    rel = relative_pose(kitchen, st.cup_pos, st.cup_quat)
+    keys = pour_keys(rel, spot, height, st.hand_pos, st.hand_quat, kitchen.t, **kw)
+    kitchen.run(interpolate(keys, cfg.command_dt))
+    for _ in range(round(cook_wait / cfg.command_dt)):
+        if kitchen.state.pancake_present or kitchen.step(Command(keys[-1].position, keys[-1].quat, 1.0)).done:
+            break
+    return kitchen.judge()
+
+
 def play_flip(
     kitchen: Kitchen,
     blade_angle: float,

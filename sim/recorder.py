@@ -23,6 +23,7 @@ from sim.episode import (
     Event,
     Frame,
     PhaseResult,
+    new_episode_id,
     quat_to_euler,
     unwrap_angles,
 )
@@ -56,6 +57,7 @@ class Recorder:
         device: str = "unknown",
         player_params: Mapping[str, Any] | None = None,
         flush_every: int = 60,
+        dataset: str = "",
     ):
         spc = kitchen.config.steps_per_command
         if STEPS_PER_FRAME % spc:
@@ -71,15 +73,22 @@ class Recorder:
         self.device = device
         self.player_params = dict(player_params or {})
         self.flush_every = flush_every
+        self.dataset = dataset
         self._every = STEPS_PER_FRAME // spc
         self.meta: EpisodeMeta | None = None
         self.results: list[PhaseResult] | None = None
         self.commands: list[Command] = []
 
-    def reset(self, seed: int = 0) -> KitchenState:
-        """Reset the kitchen, open a new episode in the sink and record frame 0."""
+    def reset(self, seed: int = 0, episode_id: str | None = None) -> KitchenState:
+        """Reset the kitchen, open a new episode in the sink and record frame 0.
+
+        ``episode_id`` names the episode (a fresh UUID when None), so a generator can make ids
+        that are a function of its seed.
+        """
         state = self.kitchen.reset(seed)
         self.meta = EpisodeMeta(
+            episode_id=episode_id or new_episode_id(),
+            dataset=self.dataset,
             player=self.player,
             device=self.device,
             seed=int(seed),
