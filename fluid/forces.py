@@ -10,7 +10,6 @@ import taichi as ti
 from .kernels import (
     poly6,
     poly6_grad,
-    poly6_lap,
     spiky_grad,
     vec3,
     visc_lap,
@@ -73,6 +72,28 @@ def wall_fraction(st: ti.template(), xi: vec3) -> ti.f32:
 
 
 @ti.func
+def colour_gradient(st: ti.template(), i: ti.i32, xi: vec3) -> vec3:
+    """n_i = grad c at particle i [1/m], c the colour field with V_j ~ m/rho0 (fluid, boundary
+    particles, and walls, which count as fluid: the wall wets)."""
+    h = st.h
+    vol = st.mass / st.rho0
+    n = ti.Vector([0.0, 0.0, 0.0])
+    for k in range(st.nbc[i]):
+        r = xi - st.x[st.nbl[i, k]]
+        n += vol * poly6_grad(r, r.dot(r), h)
+    for k in range(st.bnbc[i]):
+        b = st.bnbl[i, k]
+        r = xi - st.bx[b]
+        n += st.bpsi[b] / st.rho0 * poly6_grad(r, r.dot(r), h)
+    for w in range(st.meta[0]):
+        for f in range(6):
+            d, nrm, act = box_face(xi, st.box_lo[w], st.box_hi[w], st.box_kind[w], f)
+            if act == 1 and d < h:
+                n -= wall_slice_poly6(d, h) * nrm
+    return n
+
+
+@ti.func
 def wall_hydrostatic(st: ti.template(), d: ti.f32, nrm: vec3) -> ti.f32:
     """Hydrostatic part of the wall pressure (Adami et al. 2012, eq. 27): rho0 (-g . n) 2d for the
     mirror point 2d behind the particle, when gravity presses the fluid onto the wall [Pa]."""
@@ -91,8 +112,11 @@ def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight
       p_i = 0 be pressed into the wall by its neighbours; the extrapolation alone makes the wall
       deaf to the particle's own pressure, which stalls PCISPH's per-particle correction.
     - surface tension from the colour field c = sum_j m_j/rho_j W_poly6 (Mueller et al. 2003,
-      eq. 15-19; Kelager 2006, sec. 4.6): f = -sigma lap(c) n/|n| where |n| = |grad c| > threshold;
-      boundaries count as fluid in the colour field (the wall wets).
+      eq. 15-19; Kelager 2006, sec. 4.6): the surface force ``f = sigma kappa n`` on particles whose
+      normal n = grad c exceeds the threshold (Brackbill et al. 1992, CSF). The curvature is the
+      divergence of the unit normal, ``kappa = -sum_j V_j (n_j/|n_j| - n_i/|n_i|) . grad W_ij``
+      (Morris 2000), not Mueller's ``-lap(c)/|n|``: on a 2-spacing support the discrete lap(c) of a
+      flat face is as large as a corner's, which squeezes thin drops instead of rounding them.
 
     Also prepares the implicit viscosity step (eq. 6, see :func:`viscosity_jacobi`): writes the
     diagonal ``vdiag_i = dt mu/rho_i (sum_j V_j lap W_ij + boundary terms)`` and the boundary
@@ -101,7 +125,6 @@ def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight
     """
     h = st.h
     m = st.mass
-    c6 = 315.0 / (256.0 * h**9)
     xi = st.x[i]
     ri = st.rho[i]
     dpi = 0.0
@@ -110,8 +133,11 @@ def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight
     diag = 0.0
     vb_sum = ti.Vector([0.0, 0.0, 0.0])
     a_pres = ti.Vector([0.0, 0.0, 0.0])
-    ncol = ti.Vector([0.0, 0.0, 0.0])
-    lapc = m / ri * poly6_lap(0.0, h)
+    ni = st.ncol[i]
+    nni = ni.norm()
+    surface_i = nni > st.threshold
+    nhat_i = ni / nni if surface_i else ti.Vector([0.0, 0.0, 0.0])
+    kappa = 0.0
     w0 = m / ri * poly6(0.0, h)
     sh_w = w0  # Shepard weights and weighted pressures for the boundary pressure
     sh_p = w0 * st.p[i]
@@ -123,8 +149,11 @@ def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight
         rj = st.rho[j]
         vol_j = m / rj
         diag += vol_j * visc_lap(rl, h)
-        ncol += vol_j * poly6_grad(r, r2, h)
-        lapc += vol_j * poly6_lap(r2, h)
+        if ti.static(st.sigma > 0.0):
+            nj = st.ncol[j]
+            nnj = nj.norm()
+            if surface_i and nnj > st.threshold:
+                kappa -= vol_j * (nj / nnj - nhat_i).dot(poly6_grad(r, r2, h))
         if ti.static(with_pressure):
             a_pres -= m * (dpi + st.p[j] / (rj * rj)) * spiky_grad(r, rl, h)
             wj = vol_j * poly6(r2, h)
@@ -143,8 +172,6 @@ def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight
         cb = st.body_friction[body] * vol_b * visc_lap(rl, h)
         diag += cb
         vb_sum += cb * st.bv[b]
-        ncol += vol_b * poly6_grad(r, r2, h)
-        lapc += vol_b * poly6_lap(r2, h)
         if ti.static(with_pressure):
             ap = -st.bpsi[b] * (dpi + dpb) * spiky_grad(r, rl, h)
             a_pres += ap
@@ -156,9 +183,6 @@ def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight
             d, nrm, act = box_face(xi, st.box_lo[w], st.box_hi[w], st.box_kind[w], f)
             if act == 1 and d < h:
                 diag += st.box_friction[w] * wall_visc_lap(d, h)
-                ncol -= wall_slice_poly6(d, h) * nrm
-                if ti.abs(d) < h:
-                    lapc += 8.0 * c6 * d * (h * h - d * d) ** 3
                 if ti.static(with_pressure):
                     dpw = dpb + wall_hydrostatic(st, d, nrm) / (st.rho0 * st.rho0)
                     a_pres += st.rho0 * (dpi + dpw) * wall_slice_spiky(d, h) * nrm
@@ -166,9 +190,8 @@ def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight
     st.vdiag[i] = k_visc * diag
     st.vbnd[i] = k_visc * vb_sum
     a = ti.Vector(st.gravity) + a_pres
-    nn = ncol.norm()
-    if ti.static(st.sigma > 0.0) and nn > st.threshold:
-        a -= st.sigma * lapc * ncol / (nn * ri)
+    if ti.static(st.sigma > 0.0) and surface_i:
+        a += st.sigma * kappa * ni / ri  # CSF: f = sigma kappa n (Brackbill et al. 1992)
     return a
 
 
@@ -257,3 +280,39 @@ def pcisph_pressure_at(
                 pw = pb + wall_hydrostatic(st, d, nrm)
                 a += st.rho0 * (pi_ + pw) * inv * wall_slice_poly6(d, h) * nrm
     return a
+
+
+@ti.func
+def pcisph_diagonal(st: ti.template(), i: ti.i32) -> ti.f32:
+    """dt^2-free diagonal of the PCISPH correction, -d rho*_i / d p_i * rho0^2 / dt^2 [m^2/kg... 1/m^6 kg^2].
+
+    The S&P 2009 prototype (eq. 8) assumes a full fluid neighbourhood. Next to a wall the particle's own
+    pressure also moves the particle itself against the wall support, a much stiffer response, so the
+    diagonal is evaluated per particle from its actual neighbourhood (as IISPH does with a_ii):
+    ``m^2 sum_j |grad W_ij|^2 + (D + B - s G) . (D + 2 B - 2 G)`` with D = sum_j m grad W_ij,
+    B = sum_b psi_b grad W_ib (boundary particles), G = rho0 sum_faces A(d) n (walls), s the wall scale.
+    """
+    h = st.h
+    m = st.mass
+    xi = st.x[i]
+    s2 = 0.0
+    dsum = ti.Vector([0.0, 0.0, 0.0])
+    bsum = ti.Vector([0.0, 0.0, 0.0])
+    gsum = ti.Vector([0.0, 0.0, 0.0])
+    for k in range(st.nbc[i]):
+        r = xi - st.x[st.nbl[i, k]]
+        g = poly6_grad(r, r.dot(r), h)
+        s2 += g.dot(g)
+        dsum += m * g
+    for k in range(st.bnbc[i]):
+        b = st.bnbl[i, k]
+        r = xi - st.bx[b]
+        bsum += st.bpsi[b] * poly6_grad(r, r.dot(r), h)
+    for w in range(st.meta[0]):
+        for f in range(6):
+            d, nrm, act = box_face(xi, st.box_lo[w], st.box_hi[w], st.box_kind[w], f)
+            if act == 1 and d < h:
+                gsum += st.rho0 * wall_slice_poly6(d, h) * nrm
+    grad_rho = dsum + bsum - st.wall_scale * gsum
+    push = dsum + 2.0 * bsum - 2.0 * gsum
+    return m * m * s2 + grad_rho.dot(push)

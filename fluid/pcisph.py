@@ -6,15 +6,16 @@ predict positions with the current pressure acceleration, predict the density th
 below the tolerance. The pressure starts from the previous substep's (a warm start, as in IISPH and
 DFSPH): S&P start from p = 0, which needs as many iterations as a column has particle layers just to
 rebuild the hydrostatic pressure. ``delta`` (S&P 2009, eq. 8) is precomputed for a particle with a
-filled neighbourhood on the emission lattice. One kernel launch to prepare, one per iteration, one
-to finish.
+filled neighbourhood on the emission lattice; here it is evaluated per particle (walls make the
+response of a particle to its own pressure much stiffer), floored by the prototype's, and
+under-relaxed by OMEGA. One kernel launch to prepare, one per iteration, one to finish.
 """
 
 import numpy as np
 import taichi as ti
 
 from . import stages
-from .forces import density_at, pcisph_pressure_at, viscosity_reaction
+from .forces import density_at, pcisph_diagonal, pcisph_pressure_at, viscosity_reaction
 from .kernels import lattice_offsets, poly6_grad, poly6_grad_np
 from .state import FluidState
 from .wcsph import WCSPHSolver
@@ -32,14 +33,10 @@ def delta_sum(spacing: float, h: float) -> float:
     return float(np.dot(g6.sum(axis=0), g6.sum(axis=0)) + np.sum(g6 * g6))
 
 
-def pcisph_delta(dt: float, mass: float, rho0: float, dsum: float) -> float:
-    """delta = omega / (beta dsum), beta = 2 (dt m / rho0)^2  (S&P 2009, eq. 8) [Pa m^3/kg].
-
-    omega = 0.5 under-relaxes the correction: with the full S&P delta the iteration amplifies
-    high-frequency pressure modes next to walls (its eigenvalues exceed 2), with 0.5 it converges.
-    """
-    beta = 2.0 * (dt * mass / rho0) ** 2
-    return 0.5 / (beta * dsum)
+# Under-relaxation of the per-particle correction [1]. The correction is a Jacobi iteration on the
+# pressure system; its off-diagonal couplings (second neighbours through the gradient of the
+# gradient) reach several times the diagonal, and the column tests diverge above ~0.2.
+OMEGA = 0.15
 
 
 @ti.data_oriented
@@ -61,6 +58,9 @@ class PCISPHSolver(WCSPHSolver):
     ):
         super().__init__(st, viscosity_sweeps)
         self.dsum = delta_sum(spacing, st.h)
+        self.bulk_diagonal = (
+            st.mass**2 * self.dsum
+        )  # the prototype's diagonal, a floor for the per-particle one
         self.tolerance = tolerance
         self.min_iter = min_iter
         self.max_iter = max_iter
@@ -72,6 +72,8 @@ class PCISPHSolver(WCSPHSolver):
             vi = st.vit[src, i]  # velocity with all non-pressure forces
             st.acc[i] = (vi - st.v[i]) / dt
             st.xp[0, i], _ = stages.project(st, st.x[i] + dt * vi, vi)
+            diag = ti.max(pcisph_diagonal(st, i), self.bulk_diagonal)
+            st.pdelta[i] = OMEGA * st.rho0 * st.rho0 / (dt * dt * diag)
         for i in range(n):  # warm start: pressure of the previous substep (hydrostatic part persists)
             ap = pcisph_pressure_at(st, i, 0, 0.0, False)
             st.ap[i] = ap
@@ -79,13 +81,13 @@ class PCISPHSolver(WCSPHSolver):
             st.xp[1, i], _ = stages.project(st, st.x[i] + dt * vp, vp)
 
     @ti.kernel
-    def _iterate(self, n: ti.i32, par: ti.i32, dt: ti.f32, delta: ti.f32) -> ti.f32:
+    def _iterate(self, n: ti.i32, par: ti.i32, dt: ti.f32) -> ti.f32:
         st = self.st
         for i in range(n):
             r = density_at(st, i, st.xp[par, i], True, par)  # predicted density
             st.rho[i] = r
             e = r - st.rho0
-            st.p[i] = ti.max(st.p[i] + delta * e, 0.0)  # pressure correction (S&P 2009, eq. 8)
+            st.p[i] = ti.max(st.p[i] + st.pdelta[i] * e, 0.0)  # pressure correction (S&P 2009, eq. 8)
             st.red[3] += ti.max(e, 0.0) / st.rho0
         for i in range(n):
             ap = pcisph_pressure_at(st, i, par, 0.0, False)
@@ -126,13 +128,12 @@ class PCISPHSolver(WCSPHSolver):
 
         The loop stops at the tolerance or at the iteration limit (as in S&P 2009).
         """
-        delta = pcisph_delta(dt, self.st.mass, self.st.rho0, self.dsum)
         self._prepare(n, nb, dt, tau, weight)
         src = self._viscous_sweeps(n, dt)
         self._start(n, src, dt)
         par, it = 1, 0
         while True:
-            err = self._iterate(n, par, dt, delta)
+            err = self._iterate(n, par, dt)
             it += 1
             if it >= self.max_iter or (it >= self.min_iter and err <= self.tolerance):
                 break

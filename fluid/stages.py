@@ -8,7 +8,7 @@ needs the particle's own data is fused into the same loop to keep the per-loop l
 import taichi as ti
 
 from . import grid
-from .forces import density_at
+from .forces import colour_gradient, density_at
 from .kernels import vec3
 from .walls import box_face
 
@@ -69,6 +69,8 @@ def lists_and_density(st: ti.template(), n: ti.i32, nb: ti.i32, wcsph: ti.templa
         ti.atomic_max(st.bad[1], ti.max(c, cb))
         r = density_at(st, i, xi, False, 0)
         st.rho[i] = r
+        if ti.static(st.sigma > 0.0):
+            st.ncol[i] = colour_gradient(st, i, xi)
         if ti.static(wcsph):
             st.p[i] = st.stiffness * ti.max(r - st.rho0, 0.0)
 

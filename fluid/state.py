@@ -67,11 +67,13 @@ class FluidState:
         self.x, self.v, self.acc, self.ap = v3(), v3(), v3(), v3()  # m, m/s, m/s^2, m/s^2
         self.rho, self.p = ti.field(ti.f32), ti.field(ti.f32)  # kg/m^3, Pa
         self.pbar = ti.field(ti.f32)  # boundary pressure extrapolated from the neighbours [Pa]
+        self.pdelta = ti.field(ti.f32)  # PCISPH per-particle correction factor [Pa m^3/kg]
         self.nbc, self.bnbc = ti.field(ti.i32), ti.field(ti.i32)  # neighbour counts
         self.vstar, self.vbnd = v3(), v3()  # implicit viscosity: explicit velocity, boundary term [m/s]
+        self.ncol = v3()  # colour-field gradient [1/m]
         self.vdiag = ti.field(ti.f32)  # implicit viscosity: diagonal coefficient [1]
         fb.dense(ti.i, cap).place(
-            self.x, self.v, self.acc, self.ap, self.rho, self.p, self.pbar, self.nbc, self.bnbc, self.vstar, self.vbnd,
+            self.x, self.v, self.acc, self.ap, self.rho, self.p, self.pbar, self.pdelta, self.nbc, self.bnbc, self.vstar, self.vbnd, self.ncol,
             self.vdiag,
         )  # fmt: skip
         self.xp = v3()  # (2, capacity) predicted positions, double buffered (PCISPH) [m]
