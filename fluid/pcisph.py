@@ -37,6 +37,8 @@ def delta_sum(spacing: float, h: float) -> float:
 # pressure system; its off-diagonal couplings (second neighbours through the gradient of the
 # gradient) reach several times the diagonal, and the column tests diverge above ~0.2.
 OMEGA = 0.15
+# Stop iterating once the mean error exceeds the best so far by this factor [1].
+DIVERGENCE_FACTOR = 1.2
 
 
 @ti.data_oriented
@@ -131,12 +133,15 @@ class PCISPHSolver(WCSPHSolver):
         self._prepare(n, nb, dt, tau, weight)
         src = self._viscous_sweeps(n, dt)
         self._start(n, src, dt)
-        par, it = 1, 0
+        par, it, best = 1, 0, float("inf")
         while True:
             err = self._iterate(n, par, dt)
             it += 1
             if it >= self.max_iter or (it >= self.min_iter and err <= self.tolerance):
                 break
+            if it >= self.min_iter and err > DIVERGENCE_FACTOR * best:
+                break  # the correction started to amplify a mode: stop before it runs away
+            best = min(best, err)
             par = 1 - par
         self.last_iterations += it
         return self._finish_pcisph(n, src, par, dt, weight)

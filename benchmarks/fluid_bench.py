@@ -1,0 +1,340 @@
+"""Fluid benchmark: our Taichi SPH against SPlisHSPlasH on the same 3D dam break, and the game's pour.
+
+    python benchmarks/fluid_bench.py               # 2k, 10k, 50k particles, all solvers, and the pour
+    python benchmarks/fluid_bench.py --sizes 2000 10000 --threads 2
+
+Dam break: a 1 m water cube in the corner of a 4 x 3 x 1.5 m box, no surface tension. Each run is a
+fresh process (Taichi initialises once per process; SPlisHSPlasH keeps global state), timed over
+the same simulated window per size. SPlisHSPlasH (PyPI ``pysplishsplash``, install with
+``pip install -e .[bench]``) needs the system's libGLdispatch.so.0 preloaded to import headless;
+this script finds it with ``ldconfig -p`` and sets LD_PRELOAD for its worker. Its boundaries are
+Akinci 2012 particles sampled from a box mesh written here (absolute paths).
+
+Reported: wall seconds per simulated second, particle-steps per second (particles x substeps / wall
+second), max density error (max over particles of rho/rho0 - 1, at five sample times), threads.
+Timings on a shared machine are noisy: rerun before trusting a ratio. Not a test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+BOX = (4.0, 3.0, 1.5)  # x, y (width), z (height) [m]
+CUBE = 1.0  # [m]
+RHO0 = 1000.0
+VISCOSITY = 0.5  # ours: mu of eq. (6) [Pa s]; SPlisHSPlasH: its standard viscosity 0.01
+SPLASH_METHODS = {"WCSPH": 0, "PCISPH": 1, "DFSPH": 4}
+
+
+def radius_for(n: int) -> float:
+    """Particle radius giving about n particles in the 1 m cube (spacing 2r)."""
+    return 0.5 * CUBE / round(n ** (1 / 3))
+
+
+def sim_window(n: int) -> float:
+    """Simulated seconds timed per size (shorter for bigger runs; the same for every solver)."""
+    return 0.6 if n <= 3000 else (0.3 if n <= 15000 else 0.12)
+
+
+# ---------------------------------------------------------------- workers (one process each)
+def worker_ours(solver: str, n: int, t_end: float) -> dict:
+    import fluid
+    from fluid import FluidConfig, FluidWorld, SolverKind, presets
+
+    fluid.init_backend("cpu")
+    import dataclasses
+
+    r = radius_for(n)
+    pre = dataclasses.replace(
+        presets.WATER, rest_density=RHO0, viscosity=VISCOSITY, surface_tension=0.0, stiffness=2000.0
+    )  # c = 45 m/s: ten times the ~4.4 m/s surge of a 1 m column
+    cfg = FluidConfig(
+        preset=pre,
+        particle_radius=r,
+        solver=SolverKind(solver),
+        domain_min=(-0.05, -0.05, -0.05),
+        domain_max=(BOX[0] + 0.05, BOX[1] + 0.05, BOX[2] + 0.05),
+        capacity=int(n * 1.2) + 100,
+        boundary_capacity=16,
+        pcisph_tolerance=0.001,
+    )
+    w = FluidWorld(cfg)
+    w.add_static_box_boundary((0.0, 0.0, 0.0), BOX, inside=True, friction=0.0)
+    count = w.emit_box((0.0, 0.0, 0.0), (CUBE, CUBE, CUBE))
+    w.step(1e-5, substeps=1)  # compile outside the timing
+    samples = np.linspace(0, t_end, 6)[1:]
+    wall, substeps, t, errs = 0.0, 0, 0.0, []
+    for ts in samples:
+        while t < ts - 1e-9:
+            dt = min(1 / 120, ts - t)
+            t0 = time.perf_counter()
+            info = w.step(dt)
+            wall += time.perf_counter() - t0
+            substeps += info.substeps
+            t += dt
+        errs.append(float(w.densities().max() / RHO0 - 1.0))
+    return {
+        "n": count,
+        "sim": t,
+        "wall": wall,
+        "substeps": substeps,
+        "max_err": max(errs),
+        "threads": fluid.backend.num_threads(),
+    }
+
+
+def _unit_box_obj(path: str) -> None:
+    v = [(x, y, z) for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)]
+    quads = [(1, 3, 4, 2), (5, 6, 8, 7), (1, 2, 6, 5), (3, 7, 8, 4), (1, 5, 7, 3), (2, 4, 8, 6)]
+    with open(path, "w") as f:
+        for p in v:
+            f.write("v {:g} {:g} {:g}\n".format(*p))
+        for a, b, c, d in quads:
+            f.write(f"f {a} {b} {c}\nf {a} {c} {d}\n")
+
+
+def worker_splash(method: str, n: int, t_end: float) -> dict:
+    import pysplishsplash as sph
+
+    r = radius_for(n)
+    tmp = tempfile.mkdtemp(prefix="splash_bench_")
+    box_obj = os.path.join(tmp, "UnitBox.obj")
+    _unit_box_obj(box_obj)
+    solver_block = {"maxIterations": 100, "maxError": 0.1, "stiffness": 50000, "exponent": 7}
+    scene = {
+        "Configuration": {
+            "particleRadius": r,
+            "density0": RHO0,
+            "simulationMethod": SPLASH_METHODS[method],
+            "gravitation": [0, -9.81, 0],  # y up in SPlisHSPlasH
+            "timeStepSize": 0.001,
+            "cflMethod": 1,
+            "cflFactor": 0.5,
+            "cflMaxTimeStepSize": 0.005,
+            "boundaryHandlingMethod": 0,  # Akinci et al. 2012
+            "stopAt": t_end,
+            "enableVTKExport": False,
+            "enablePartioExport": False,
+            "enableRigidBodyExport": False,
+            "enableStateExport": False,
+            **solver_block,
+            method: dict(solver_block),  # per-solver sub-block (newer scene format)
+        },
+        "Materials": [{"id": "Fluid", "viscosity": 0.01, "viscosityMethod": 1, "surfaceTension": 0.0}],
+        "RigidBodies": [
+            {
+                "geometryFile": box_obj,
+                "translation": [BOX[0] / 2, BOX[2] / 2, BOX[1] / 2],
+                "rotationAxis": [1, 0, 0],
+                "rotationAngle": 0,
+                "scale": [BOX[0], BOX[2], BOX[1]],
+                "isDynamic": False,
+                "isWall": True,
+                "mapInvert": True,
+                "mapResolution": [20, 20, 20],
+            }
+        ],
+        "FluidBlocks": [{"denseMode": 0, "start": [0.0, 0.0, 0.0], "end": [CUBE, CUBE, CUBE]}],
+    }
+    scene_file = os.path.join(tmp, "dambreak.json")
+    with open(scene_file, "w") as f:
+        json.dump(scene, f)
+    base = sph.Exec.SimulatorBase()
+    base.init(useGui=False, outputDir=tmp, sceneFile=scene_file)
+    samples = list(np.linspace(0, t_end, 6)[1:])
+    state = {"steps": 0, "sampling": 0.0, "errs": [], "start": 0.0}
+
+    def on_step() -> None:  # called by SPlisHSPlasH after every time step
+        state["steps"] += 1
+        t = sph.TimeManager.getCurrent().getTime()
+        if samples and t >= samples[0] - 1e-9:
+            t0 = time.perf_counter()
+            samples.pop(0)
+            model = sph.Simulation.getCurrent().getFluidModel(0)
+            count = model.numActiveParticles()
+            rho = np.array([model.getDensity(i) for i in range(count)])
+            state["errs"].append(float(rho.max() / RHO0 - 1.0))
+            state["sampling"] += time.perf_counter() - t0
+            if not samples:  # done: report now, SPlisHSPlasH 2.19 crashes in its own cleanup
+                wall = time.perf_counter() - state["start"] - state["sampling"]
+                threads = int(os.environ.get("OMP_NUM_THREADS", os.cpu_count() or 1))
+                res = {"n": count, "sim": t, "wall": wall, "substeps": state["steps"],
+                       "max_err": max(state["errs"]), "threads": threads}  # fmt: skip
+                print(json.dumps(res), flush=True)
+                os._exit(0)
+
+    base.setTimeStepCB(on_step)
+    base.setValueFloat(base.STOP_AT, 2.0 * t_end)  # the callback ends the run at t_end
+    state["start"] = time.perf_counter()
+    base.run()
+    return {"error": "SPlisHSPlasH stopped before the last sample"}
+
+
+def worker_pour(solver: str, radius: float, t_end: float) -> dict:
+    """The game's pour: 100 mL of batter in an 8 cm cup tilted over the griddle (z = 0 its top)."""
+    import fluid
+    from fluid import FluidConfig, FluidWorld, SolverKind, presets
+
+    fluid.init_backend("cpu")
+    cup_r, cup_h, volume = 0.04, 0.10, 100e-6
+    cfg = FluidConfig(
+        preset=presets.BATTER,
+        particle_radius=radius,
+        solver=SolverKind(solver),
+        domain_min=(-0.3, -0.3, -0.05),
+        domain_max=(0.3, 0.3, 0.35),
+        capacity=6000,
+        boundary_capacity=12000,
+    )
+    w = FluidWorld(cfg)
+    w.add_static_box_boundary((-0.2, -0.2, -0.03), (0.2, 0.2, 0.0), inside=False, friction=1.0)  # griddle
+    cup = w.add_rigid_body("cup", fluid.sample_cylinder_cup(cup_r, cup_h, w.spacing))
+    base = np.array([0.0, -0.06, 0.12])
+    w.set_body_state(cup, base, (1, 0, 0, 0), (0, 0, 0), (0, 0, 0))
+    # as many lattice layers as 100 mL needs (the kitchen keeps centres a spacing off the cup wall)
+    s = w.spacing
+    g = (np.arange(-40, 40) + 0.5) * s
+    per_layer = int(np.sum(np.hypot(*np.meshgrid(g, g)) <= cup_r - s + 1e-9))
+    layers = math.ceil(volume / w.particle_volume / per_layer)
+    n = w.emit_cylinder(base + np.array([0.0, 0.0, s]), cup_r - 0.5 * s, layers * s)
+    w.step(1e-5, substeps=1)  # compile outside the timing
+    omega = 2.0  # rad/s about +x: the rim swings toward +y, over the griddle
+    wall, substeps, t = 0.0, 0, 0.0
+    steps = round(t_end * 240)
+    for k in range(steps):
+        tilting = k < 0.9 * 240
+        w.set_body_state(
+            cup,
+            base,
+            (math.cos(omega * min(t, 0.9) / 2), math.sin(omega * min(t, 0.9) / 2), 0.0, 0.0),
+            (0, 0, 0),
+            (omega if tilting else 0.0, 0.0, 0.0),
+        )
+        t0 = time.perf_counter()
+        info = w.step(1 / 240)
+        wall += time.perf_counter() - t0
+        substeps += info.substeps
+        t += 1 / 240
+    on_griddle = w.count_in_box((-0.2, -0.2, 0.0), (0.2, 0.2, 0.03))
+    return {
+        "n": n,
+        "sim": t,
+        "wall": wall,
+        "substeps": substeps,
+        "max_err": float(info.max_density_error),
+        "threads": fluid.backend.num_threads(),
+        "on_griddle": on_griddle,
+        "spacing": w.spacing,
+    }
+
+
+# ---------------------------------------------------------------- driver
+def _gl_dispatch() -> str | None:
+    try:
+        out = subprocess.run(["ldconfig", "-p"], capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    for line in out.splitlines():
+        if "libGLdispatch.so.0" in line and "=>" in line:
+            return line.split("=>")[1].strip()
+    return None
+
+
+def _run(args: list[str], threads: int, preload: str | None = None, timeout: float = 900) -> dict:
+    env = dict(os.environ, PANCAKE_FLUID_THREADS=str(threads), OMP_NUM_THREADS=str(threads))
+    if preload:
+        env["LD_PRELOAD"] = preload
+    cmd = [sys.executable, os.path.abspath(__file__), "--worker", *args]
+    try:
+        p = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return {"error": f"timed out after {timeout:.0f} s"}
+    for line in reversed(p.stdout.splitlines()):
+        if line.startswith("{"):
+            return json.loads(line)
+    tail = (p.stderr or p.stdout).strip().splitlines()[-3:]
+    return {"error": f"exit {p.returncode}: {' | '.join(tail)}"}
+
+
+def _row(name: str, res: dict) -> str:
+    if "error" in res:
+        return f"| {name:<22} | {'-':>6} | {'failed: ' + res['error'][:70]}"
+    s_per_s = res["wall"] / res["sim"]
+    psteps = res["n"] * res["substeps"] / res["wall"]
+    return (
+        f"| {name:<22} | {res['n']:>6} | {s_per_s:>10.2f} | {psteps:>12.3g} | {100 * res['max_err']:>8.2f} % |"
+        f" {res['threads']:>3} |"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sizes", type=int, nargs="+", default=[2000, 10000, 50000])
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--no-splash", action="store_true")
+    ap.add_argument("--pour-radius", type=float, default=0.002, help="batter particle radius [m]")
+    ap.add_argument("--pour-time", type=float, default=2.0)
+    ap.add_argument("--worker", nargs="+", help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.worker:
+        kind, *rest = a.worker
+        if kind == "ours":
+            res = worker_ours(rest[0], int(rest[1]), float(rest[2]))
+        elif kind == "splash":
+            res = worker_splash(rest[0], int(rest[1]), float(rest[2]))
+        else:
+            res = worker_pour(rest[0], float(rest[1]), float(rest[2]))
+        print(json.dumps(res))
+        return
+    preload = _gl_dispatch()
+    print(f"# dam break, 1 m cube in a {BOX[0]} x {BOX[1]} x {BOX[2]} m box; threads {a.threads}")
+    print("| solver                 |      n | wall s / s | particle-steps/s | max density err | thr |")
+    print("|------------------------|--------|------------|------------------|-----------------|-----|")
+    for n in a.sizes:
+        t_end = sim_window(n)
+        results = {}
+        for solver in ("wcsph", "pcisph"):
+            results[f"ours {solver.upper()}"] = _run(["ours", solver, str(n), str(t_end)], a.threads)
+        if not a.no_splash:
+            if preload is None:
+                print("| SPlisHSPlasH           | skipped: libGLdispatch.so.0 not found by ldconfig")
+            else:
+                for m in SPLASH_METHODS:
+                    results[f"SPlisHSPlasH {m}"] = _run(["splash", m, str(n), str(t_end)], a.threads, preload)
+        for name, res in results.items():
+            print(_row(name, res))
+        ok = {k: v for k, v in results.items() if "error" not in v}
+        ours = {k: v["wall"] / v["sim"] for k, v in ok.items() if k.startswith("ours")}
+        theirs = {k: v["wall"] / v["sim"] for k, v in ok.items() if k.startswith("SPlisH")}
+        if ours and theirs:
+            bo, bt = min(ours, key=ours.get), min(theirs, key=theirs.get)
+            print(
+                f"| ratio n~{n}: best ours ({bo}) / best theirs ({bt}) = {ours[bo] / theirs[bt]:.2f} "
+                f"(wall s per simulated s, {t_end} s window) |"
+            )
+    print()
+    print(f"# pour: 100 mL batter, 8 cm cup, r = {a.pour_radius * 1000:.1f} mm, {a.pour_time} s at 240 Hz")
+    for solver in ("wcsph", "pcisph"):
+        res = _run(["pour", solver, str(a.pour_radius), str(a.pour_time)], a.threads)
+        if "error" in res:
+            print(f"pour {solver}: failed: {res['error']}")
+            continue
+        rtf = res["sim"] / res["wall"]
+        print(
+            f"pour {solver.upper()}: {res['n']} particles (spacing {1000 * res['spacing']:.1f} mm), "
+            f"real-time factor {rtf:.2f}, {res['substeps']} substeps, {res['on_griddle']} on the griddle, "
+            f"threads {res['threads']}"
+        )
+
+
+if __name__ == "__main__":
+    main()
