@@ -23,7 +23,7 @@ from sim.transforms import matrix
 
 CUP_WALL_FRICTION = 0.1
 """Scale of the fluid's viscous drag on the cup wall (0 free slip, 1 no-slip)."""
-SLEEP_SPEED = 0.003
+SLEEP_SPEED = 0.01
 """m/s; the fluid sleeps while its fastest particle is slower than this and the cup rests."""
 SLEEP_CUP_SPEED = 0.002
 """m/s, the cup's speed below which it counts as resting."""

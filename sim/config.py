@@ -288,8 +288,8 @@ class BatterConfig:
 
     fill_height: float = 0.02  # m, batter depth in the cup at reset (~60 mL: one pancake)
     spacing: float = 0.0  # m, particle spacing; 0 takes the fluid preset's
-    domain_lo: tuple[float, float, float] = (-0.32, -0.36, -0.06)  # m, fluid domain lower corner
-    domain_hi: tuple[float, float, float] = (0.32, 0.2, 0.4)  # m, upper corner
+    domain_lo: tuple[float, float, float] = (-0.5, -0.46, -0.06)  # m, fluid domain lower corner (covers the
+    domain_hi: tuple[float, float, float] = (0.5, 0.3, 0.5)  # m, upper corner; hand workspace, cup included)
     density: float = 1050.0  # kg/m^3, batter rest density (volume from particle mass)
 
     def __post_init__(self) -> None:
@@ -355,13 +355,18 @@ class EventConfig:
     lift_height: float = 0.012  # m, pancake bottom above the griddle top counts as lifted
     turned_cos: float = -0.5  # pancake's up axis z below this counts as turned over
     landed_speed: float = 0.08  # m/s, a landed pancake moves slower than this
-    pour_rate: float = 1.0  # particles per step leaving the cup counts as pouring
+    pour_window: int = 60  # physics steps (0.25 s) over which the cup's outflow is counted
+    pour_min_particles: int = 3  # particles leaving the cup within the window count as pouring
     drop_height: float = 0.03  # m, a released object this far above its rest height is dropped
 
     def __post_init__(self) -> None:
         if not isinstance(self.debounce_steps, int) or self.debounce_steps < 1:
             raise ValueError(f"debounce_steps: must be an integer >= 1, got {self.debounce_steps!r}")
-        for name in ("lift_height", "landed_speed", "pour_rate", "drop_height"):
+        if not isinstance(self.pour_window, int) or self.pour_window < 1:
+            raise ValueError(f"pour_window: must be an integer >= 1, got {self.pour_window!r}")
+        if not isinstance(self.pour_min_particles, int) or self.pour_min_particles < 1:
+            raise ValueError(f"pour_min_particles: must be an integer >= 1, got {self.pour_min_particles!r}")
+        for name in ("lift_height", "landed_speed", "drop_height"):
             _positive(name, getattr(self, name))
         _in_range("turned_cos", self.turned_cos, -1.0, 1.0)
 

@@ -129,14 +129,12 @@ class EventDetector:
             if self._off.update(off) and not self._off_reported:
                 self._off_reported = True
                 out.append(self.event(EventKind.PANCAKE_OFF_GRIDDLE, t, lifted=self._lifted.value))
-        # Fluid: pouring while particles leave the cup over the debounce window.
+        # Fluid: pouring while particles leave the cup over the pour window.
         self._cup_history.append(s.fluid_in_cup)
-        if len(self._cup_history) > self.cfg.debounce_steps + 1:
+        if len(self._cup_history) > self.cfg.pour_window + 1:
             self._cup_history.pop(0)
         outflow = self._cup_history[0] - self._cup_history[-1]
-        change = self._pouring.update(
-            outflow >= self.cfg.pour_rate * max(1, len(self._cup_history) - 1) * 0.5
-        )
+        change = self._pouring.update(outflow >= self.cfg.pour_min_particles)
         if change is True:
             out.append(self.event(EventKind.POUR_STARTED, t, in_cup=s.fluid_in_cup))
         elif change is False:

@@ -284,8 +284,6 @@ class Kitchen:
 
     def _spatula_stand(self) -> int:
         """A static block under the spatula's handle, so it waits level beside the griddle."""
-        import pybullet
-
         sp = self.config.spatula
         top = sp.position[2] - 0.5 * sp.handle_size[2]
         bottom = self.config.scene.counter_top_z
@@ -333,6 +331,11 @@ class Kitchen:
     def events(self) -> list[Event]:
         """Every event of the episode so far, in order."""
         return list(self._episode.events)
+
+    @property
+    def done(self) -> bool:
+        """True once the episode is over (time up, aborted or ended)."""
+        return self._episode.done
 
     @property
     def t(self) -> float:

@@ -214,8 +214,14 @@ CUP_GRASP_QUAT = from_axis_angle((1.0, 0.0, 0.0), math.pi / 2)
 """Palm facing +y (towards the cup from its -y side), fingers along +x, thumb up."""
 
 
-def cup_grasp_keys(cfg: KitchenConfig, start: Sequence[float], t0: float = 0.0) -> list[KeyPose]:
-    """Take the cup from the counter: approach from -y, close round it, lift it 0.12 m."""
+def cup_grasp_keys(
+    cfg: KitchenConfig,
+    start: Sequence[float],
+    t0: float = 0.0,
+    start_quat: Sequence[float] = (1.0, 0.0, 0.0, 0.0),
+) -> list[KeyPose]:
+    """Take the cup from the counter: round behind it (from ``start``/``start_quat``), in from -y,
+    close round it, lift it 0.12 m."""
     cc, hand = cfg.cup, cfg.hand
     x, y = cc.position
     z = cfg.scene.counter_top_z + cc.wall + 0.45 * cc.height
@@ -226,7 +232,7 @@ def cup_grasp_keys(cfg: KitchenConfig, start: Sequence[float], t0: float = 0.0) 
     lifted = touch + np.array([0.0, 0.0, 0.12])
     q = CUP_GRASP_QUAT
     start = np.asarray(start, dtype=np.float64)
-    q_start = np.array([1.0, 0.0, 0.0, 0.0])
+    q_start = np.asarray(start_quat, dtype=np.float64)
     return [
         KeyPose(t0, start, q_start, 0.0),
         KeyPose(t0 + 0.8, high, q, 0.0),  # round behind the cup, turning on the way
@@ -271,14 +277,15 @@ def play_pour(
     up to ``cook_wait`` s for the pancake to form; returns the judged results."""
     cfg = kitchen.config
     st = kitchen.reset(seed)
-    kitchen.run(interpolate(cup_grasp_keys(cfg, st.hand_pos), cfg.command_dt))
+    kitchen.run(interpolate(cup_grasp_keys(cfg, st.hand_pos, start_quat=st.hand_quat), cfg.command_dt))
     st = kitchen.state
     rel = relative_pose(kitchen, st.cup_pos, st.cup_quat)
     keys = pour_keys(rel, spot, height, st.hand_pos, st.hand_quat, kitchen.t, **kw)
     kitchen.run(interpolate(keys, cfg.command_dt))
     for _ in range(round(cook_wait / cfg.command_dt)):
-        if kitchen.state.pancake_present or kitchen.step(Command(keys[-1].position, keys[-1].quat, 1.0)).done:
+        if kitchen.done or kitchen.state.pancake_present:
             break
+        kitchen.step(Command(keys[-1].position, keys[-1].quat, 1.0))
     return kitchen.judge()
 
 
@@ -317,6 +324,6 @@ def play_flip(
         **flip_kwargs,
     )
     kitchen.run(interpolate(keys, cfg.command_dt))
-    if not kitchen.state.aborted:
+    if not kitchen.done:
         kitchen.hold(settle)
     return kitchen.judge()

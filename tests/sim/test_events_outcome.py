@@ -119,3 +119,13 @@ def test_pour_judge(on, spilled, events, expected):
 
 def test_pour_not_attempted_when_nothing_poured():
     assert judge_pour(CFG, state(), [], poured=0, total=800).outcome is Outcome.NOT_ATTEMPTED
+
+
+def test_pour_started_and_stopped_once_from_a_draining_cup():
+    det = EventDetector(KitchenConfig().events)
+    kinds, t = [], 0.0
+    counts = [700] * 100 + [700 - i // 4 for i in range(800)] + [500] * 200
+    for n in counts:
+        t += 1 / 240
+        kinds += [e.kind for e in det.update(Sensors(t=t, fluid_in_cup=n))]
+    assert kinds == [EventKind.POUR_STARTED, EventKind.POUR_STOPPED]
