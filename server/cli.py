@@ -12,12 +12,13 @@ import logging
 import sys
 from collections.abc import Callable, Sequence
 
-from server import cli_episodes, cli_predict, cli_serve
+from server import cli_episodes, cli_generate, cli_predict, cli_serve
 from server.store import StoreError
 
 _COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
     cli_serve.add_parser,
     cli_episodes.add_parser,
+    cli_generate.add_parser,
     cli_predict.add_parser,
 ]
 

@@ -1,0 +1,63 @@
+"""One scripted episode end to end: a kitchen, a scripted player, the recorder, a sink."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from sim.config import KitchenConfig, default_config
+from sim.episode import EpisodeMeta, EpisodeSink, PhaseResult
+from sim.kitchen import Kitchen
+from sim.players.scripted import ScriptedPlayer
+from sim.players.styles import get_style
+from sim.recorder import Recorder
+
+MAX_COMMANDS = 60 * 120
+"""A scripted episode never runs longer than two minutes of commands at 60 Hz."""
+
+
+def play_scripted_episode(
+    sink: EpisodeSink,
+    phase: str,
+    style: str,
+    seed: int,
+    episode_id: str | None = None,
+    dataset: str = "",
+    generation: Mapping[str, Any] | None = None,
+    config: KitchenConfig | None = None,
+) -> tuple[EpisodeMeta, list[PhaseResult]]:
+    """Play and record one episode of ``phase`` by a scripted player of ``style``.
+
+    ``seed`` determines everything: the kitchen's seed and the player's (two streams spawned from
+    it). ``generation`` (dataset seed, index, attempt) is stored in the player parameters so a
+    generator can resume. Returns the episode's metadata and the physics' judged results.
+    """
+    kitchen_seed, player_seed = (int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(2))
+    cfg = config or default_config(phase)
+    player = ScriptedPlayer(cfg, get_style(style), player_seed)
+    params = {**player.params, "generation": dict(generation)} if generation else player.params
+    kitchen = Kitchen(cfg)
+    try:
+        recorder = Recorder(
+            kitchen,
+            sink,
+            player=f"scripted-{style}",
+            device="scripted",
+            player_params=params,
+            dataset=dataset,
+        )
+        state = recorder.reset(kitchen_seed, episode_id=episode_id)
+        for _ in range(MAX_COMMANDS):
+            command = player.act(state)
+            if command is None:
+                break
+            result = recorder.step(command)
+            state = result.state
+            if result.done:
+                break
+        results = recorder.finish()
+    finally:
+        kitchen.close()
+    return recorder.meta, results
