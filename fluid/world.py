@@ -75,6 +75,7 @@ def _wall_scale(spacing: float, h: float, lattice_w: float) -> float:
     return float(missing / (c * (f(h) - f(d))))
 
 
+_REORDER_MIN = 4000  # particles above which each step sorts them by cell (below, all fits in cache)
 _MAX_SUBSTEPS = 100_000  # per step; beyond this a CFL-adaptive step is a runaway
 
 
@@ -466,6 +467,8 @@ class FluidWorld:
                     f"use substeps >= {need} or substeps=None"
                 )
         st = self._st
+        if self._n > _REORDER_MIN:
+            self._reorder()
         if self._bodies:
             st.body_force.fill(0.0)
             st.body_torque.fill(0.0)
@@ -503,6 +506,20 @@ class FluidWorld:
             substeps=k, dt_min=min(dts), dt_max=max(dts), max_density_error=max_err,
             mean_density_error=mean_err, max_speed=self._vmax, solver_iterations=iters, max_neighbors=max_nb,
         )  # fmt: skip
+
+    def _reorder(self) -> None:
+        """Sort the particles by grid cell so that neighbours are close in memory (cache locality);
+        the order of positions() may change between steps (the kitchen never tracks indices)."""
+        st, n = self._st, self._n
+        x, v, p = st.x.to_numpy(), st.v.to_numpy(), st.p.to_numpy()
+        cell = np.floor((x[:n] - np.array(self.config.domain_min)) / self.support_radius).astype(np.int64)
+        d = np.array(self.config.grid_dims, dtype=np.int64)
+        key = (cell[:, 2] * d[1] + cell[:, 1]) * d[0] + cell[:, 0]
+        order = np.argsort(key, kind="stable")
+        x[:n], v[:n], p[:n] = x[order], v[order], p[order]
+        st.x.from_numpy(x)
+        st.v.from_numpy(v)
+        st.p.from_numpy(p)
 
     def _advance_bodies(self, dt: float) -> None:
         for body in self._bodies:
