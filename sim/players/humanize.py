@@ -73,8 +73,9 @@ def humanize(keys: Sequence[KeyPose], humanity: Humanity, rng: np.random.Generat
 
     A pause (hesitation) can come only before the first segment, when the hand is at rest between two
     stages of the task; people do not stop half-way through a turn. An overshoot can happen only on an
-    eased reach that ends at rest (the motion's last key, or one followed by a hold), where a corrective
-    sub-movement brings the hand back; constant-speed segments (``ease=False``, a deliberate slide) get
+    eased reach that ends at rest (the motion's last key, or one followed by a hold with the same grip),
+    where a corrective sub-movement brings the hand back, never on a reach to take or put down an
+    object; constant-speed segments (``ease=False``, a deliberate slide) get
     timing variance only.
     """
     if not keys:
@@ -85,7 +86,9 @@ def humanize(keys: Sequence[KeyPose], humanity: Humanity, rng: np.random.Generat
     for i, (a, b) in enumerate(itertools.pairwise(keys)):
         span = (b.t - a.t) * float(np.exp(rng.normal(0.0, humanity.timing_sigma)))
         end = out[-1].t + span
-        ends_at_rest = i + 2 == len(keys) or _is_hold(b, keys[i + 2])
+        # at rest afterwards, and not reaching to take or set down an object (a grip change follows):
+        # the hand does not pass through what it is about to hold
+        ends_at_rest = i + 2 == len(keys) or (_is_hold(b, keys[i + 2]) and keys[i + 2].grip == b.grip)
         distance = float(np.linalg.norm(np.subtract(b.position, a.position)))
         if (
             b.ease

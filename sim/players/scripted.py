@@ -13,13 +13,14 @@ spatula down; ``both`` pours, waits for the pancake to form, then flips.
 
 from __future__ import annotations
 
+import dataclasses
 from collections import deque
 from collections.abc import Callable
 
 import numpy as np
 
 from sim.config import KitchenConfig, PhaseSelect
-from sim.episode import HeldObject
+from sim.episode import HeldObject, quat_to_euler
 from sim.kitchen import Command, KitchenState
 from sim.motions import KeyPose, cup_grasp_keys, flip_keys, hand_for_object, pour_keys, spatula_grasp_keys
 from sim.players.humanize import Tremor, human_commands
@@ -179,7 +180,12 @@ class ScriptedPlayer:
         return self._check_held(state, HeldObject.SPATULA, self._grasp_spatula)
 
     def _grasp_spatula(self, state: KitchenState) -> list[KeyPose]:
-        return spatula_grasp_keys(self.config, state.target_pos, t0=state.t)
+        # Reach for the spatula where it is seen now (it may have been knocked since the start).
+        yaw = float(quat_to_euler(state.spatula_quat)[2])
+        seen = dataclasses.replace(self.config.spatula, position=tuple(state.spatula_pos), yaw=yaw)
+        return spatula_grasp_keys(
+            dataclasses.replace(self.config, spatula=seen), state.target_pos, t0=state.t
+        )
 
     def _flip_stage(self, state: KitchenState) -> list[KeyPose]:
         f = self.flip
