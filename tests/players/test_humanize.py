@@ -50,9 +50,11 @@ def test_tremor_lies_in_the_physiological_band_with_the_asked_amplitude():
 def test_humanize_varies_timing_adds_pauses_and_overshoots_but_keeps_the_poses():
     keys = [
         KeyPose(0.0, (0.0, 0.0, 0.2), Q, 0.0),
-        KeyPose(1.0, (0.3, 0.0, 0.2), Q, 0.0),
-        KeyPose(1.5, (0.3, 0.0, 0.2), Q, 1.0),
-        KeyPose(2.5, (0.3, 0.2, 0.2), Q, 1.0),
+        KeyPose(1.0, (0.3, 0.0, 0.2), Q, 0.0),  # a reach that ends at rest: may overshoot
+        KeyPose(1.3, (0.3, 0.0, 0.2), Q, 0.0),
+        KeyPose(2.3, (0.3, 0.0, 0.05), Q, 0.0),  # a reach to take something: never overshoots
+        KeyPose(2.8, (0.3, 0.0, 0.05), Q, 1.0),
+        KeyPose(3.8, (0.3, 0.2, 0.05), Q, 1.0),
     ]
     humanity = Humanity(timing_sigma=0.2, hesitation_prob=0.5, overshoot_prob=1.0, overshoot_frac=0.1)
     durations, overshoots = [], 0
@@ -65,6 +67,7 @@ def test_humanize_varies_timing_adds_pauses_and_overshoots_but_keeps_the_poses()
         assert all(b.t >= a.t for a, b in itertools.pairwise(out))
         xs = [k.position[0] for k in out]
         overshoots += max(xs) > 0.3 + 1e-9
+        assert min(k.position[2] for k in out) >= 0.05 - 1e-9  # never below the object it takes
     assert np.std(durations) > 0.1  # timing varies from player to player
     assert overshoots >= 15
 
