@@ -1,0 +1,93 @@
+"""The pour on the real engines (pybullet + the SPH batter of fluid/): slow, a few minutes each.
+
+One scripted pour per fixture: the motion only moves the hand; the batter's fall, the spill and the
+pancake's size come from the physics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.config import KitchenConfig, PhaseSelect
+from sim.episode import EventKind, FailureKind, HeldObject, Outcome
+from sim.kitchen import Kitchen
+from sim.motions import CUP_GRASP_QUAT, play_pour
+
+fluid = pytest.importorskip("fluid")
+if not hasattr(fluid, "FluidWorld"):
+    pytest.skip("fluid/ (the SPH solver, issue 3) has not landed", allow_module_level=True)
+
+pytestmark = pytest.mark.slow
+
+
+def pour(spot, height, cook_wait):
+    # The hand starts behind the cup, already turned to take it (less batter time to simulate).
+    cup = KitchenConfig().cup
+    start = (cup.position[0] - 0.03, cup.position[1] - 0.11, 0.17)
+    kitchen = Kitchen(
+        KitchenConfig(phase=PhaseSelect.POUR, hand_start=start, hand_start_quat=tuple(CUP_GRASP_QUAT))
+    )
+    loads = []
+    original = kitchen.step
+
+    def spy(cmd):
+        r = original(cmd)
+        if r.state.held is HeldObject.CUP:
+            loads.append((r.state.t, r.state.cup_load, r.state.fluid_in_cup))
+        return r
+
+    kitchen.step = spy
+    (result,) = play_pour(kitchen, spot, height, seed=0, cook_wait=cook_wait, tilt_time=0.9, hold=1.0)
+    return kitchen, result, np.array(loads)
+
+
+@pytest.fixture(scope="module")
+def good_pour():
+    kitchen, result, loads = pour((0.0, 0.0), 0.1, cook_wait=4.0)
+    yield kitchen, result, loads
+    kitchen.close()
+
+
+@pytest.fixture(scope="module")
+def off_griddle_pour():
+    kitchen, result, loads = pour((0.3, 0.0), 0.1, cook_wait=1.0)
+    yield kitchen, result, loads
+    kitchen.close()
+
+
+def test_good_pour_forms_a_pancake_of_the_expected_size(good_pour):
+    kitchen, result, _ = good_pour
+    assert result.outcome is Outcome.OK, result
+    formed = next(e for e in kitchen.events if e.kind is EventKind.PANCAKE_FORMED)
+    cfg = kitchen.config.cooking
+    assert cfg.min_diameter <= formed.data["diameter"] <= cfg.max_diameter
+    assert formed.data["blobs"] == 1
+    # Its volume is the batter's that landed (particles x particle volume), its thickness follows.
+    st = kitchen.state
+    assert st.pancake_present and st.fluid_in_cup == 0
+    assert formed.data["particles"] > 0.8 * st.fluid_total
+    assert kitchen.pancake.shape.volume() == pytest.approx(formed.data["volume"], rel=0.02)
+    assert abs(st.pancake_pos[0]) < 0.08 and abs(st.pancake_pos[1]) < 0.08  # under the spout, on the griddle
+    kinds = [e.kind for e in kitchen.events]
+    assert kinds.index(EventKind.CUP_GRASPED) < kinds.index(EventKind.BATTER_ON_GRIDDLE)
+
+
+def test_cup_weight_falls_as_it_empties(good_pour):
+    _, _, loads = good_pour
+    full = loads[loads[:, 2] > 0.9 * loads[:, 2].max()]
+    empty = loads[loads[:, 2] == 0]
+    assert len(full) and len(empty)
+    batter_weight = np.median(full[:, 1]) - np.median(empty[:, 1])
+    # The measured load drops by about the batter's weight (cup 0.12 kg, batter ~0.05 kg).
+    assert batter_weight > 0.25
+    assert np.median(empty[:, 1]) == pytest.approx(0.12 * 9.81, rel=0.1)
+
+
+def test_pouring_off_the_griddle_spills_and_misses(off_griddle_pour):
+    kitchen, result, _ = off_griddle_pour
+    assert result.failure is FailureKind.MISSED_GRIDDLE, result
+    st = kitchen.state
+    assert st.fluid_spilled > 0.5 * st.fluid_total
+    assert EventKind.BATTER_SPILLED in [e.kind for e in kitchen.events]
+    assert not st.pancake_present
