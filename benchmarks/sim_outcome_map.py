@@ -3,7 +3,7 @@
 The same scripted motion (sim.motions.flip_keys) is played for every cell; only the blade's angle to
 the griddle during the slide and the slide's speed change. The physics decides each outcome.
 
-    python benchmarks/sim_outcome_map.py                      # the default 7 x 6 grid
+    python benchmarks/sim_outcome_map.py                      # the default 8 x 7 grid
     python benchmarks/sim_outcome_map.py --angles 0 5 10 --speeds 0.1 0.3
 """
 
@@ -30,8 +30,10 @@ SHORT = {
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--angles", type=float, nargs="+", default=[0, 4, 8, 12, 16, 20, 25], help="deg")
-    ap.add_argument("--speeds", type=float, nargs="+", default=[0.05, 0.1, 0.2, 0.3, 0.5, 0.8], help="m/s")
+    ap.add_argument("--angles", type=float, nargs="+", default=[0, 4, 8, 12, 16, 20, 25, 30], help="deg")
+    ap.add_argument(
+        "--speeds", type=float, nargs="+", default=[0.1, 0.3, 0.6, 1.0, 2.0, 3.0, 4.0], help="m/s"
+    )
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     kitchen = Kitchen(KitchenConfig(phase=PhaseSelect.FLIP))
