@@ -60,6 +60,7 @@ class PCISPHSolver(WCSPHSolver):
     ):
         super().__init__(st, viscosity_sweeps)
         self.dsum = delta_sum(spacing, st.h)
+        self.diverged = False
         self.bulk_diagonal = (
             st.mass**2 * self.dsum
         )  # the prototype's diagonal, a floor for the per-particle one
@@ -140,8 +141,18 @@ class PCISPHSolver(WCSPHSolver):
             if it >= self.max_iter or (it >= self.min_iter and err <= self.tolerance):
                 break
             if it >= self.min_iter and err > DIVERGENCE_FACTOR * best:
-                break  # the correction started to amplify a mode: stop before it runs away
+                self.diverged = True  # the correction started to amplify a mode: stop before it runs away
+                break
             best = min(best, err)
             par = 1 - par
         self.last_iterations += it
-        return self._finish_pcisph(n, src, par, dt, weight)
+        res = self._finish_pcisph(n, src, par, dt, weight)
+        if self.diverged:  # do not warm-start the next substep from a pressure that was amplifying
+            self._reset_pressure(n)
+            self.diverged = False
+        return res
+
+    @ti.kernel
+    def _reset_pressure(self, n: ti.i32):
+        for i in range(n):
+            self.st.p[i] = 0.0
