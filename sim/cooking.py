@@ -114,15 +114,16 @@ class SettleClock:
     def ready(self, t: float, mean_speed: float, on_griddle: int, in_flight: int, in_cup: int) -> bool:
         """True when the batter (``on_griddle`` particles, mean speed m/s) should become a pancake.
 
-        Settled means: nothing in flight, the cup's content unchanged (no pour under way) and the
-        batter on the griddle slower than ``settle_speed``, all for ``settle_time``.
+        Settled means: (almost) nothing in flight (a few drops may cling to the cup's outside), the
+        cup's content unchanged (no pour under way) and the batter on the griddle slower than
+        ``settle_speed``, all for ``settle_time``.
         """
         if on_griddle < self.cfg.min_particles:
             self._slow_since = None
             return False
         steady = in_cup == self._in_cup
         self._in_cup = in_cup
-        if mean_speed < self.cfg.settle_speed and in_flight == 0 and steady:
+        if mean_speed < self.cfg.settle_speed and in_flight <= max(2, 0.02 * on_griddle) and steady:
             if self._slow_since is None:
                 self._slow_since = t
             if t - self._slow_since >= self.cfg.settle_time:
