@@ -43,7 +43,7 @@ class FluidConfig:
     preset: FluidPreset = presets.BATTER
     particle_radius: float = 0.002  # [m]; spacing 4 mm -> ~1560 particles in 100 mL
     solver: SolverKind = SolverKind.WCSPH
-    cfl: float = 0.4  # Courant number [1]: dt <= cfl * 2r / (v_max + c) and the viscous limit
+    cfl: float = 0.4  # Courant number [1]: dt <= cfl * 2r / (v_max + c), c the WCSPH sound speed
     max_dt: float = 1.0 / 240.0  # largest substep [s]
     domain_min: Vec3 = (-0.6, -0.6, -0.2)  # neighbour-search domain, world frame [m]; a hard wall
     domain_max: Vec3 = (0.6, 0.6, 0.8)  # [m]
@@ -53,11 +53,8 @@ class FluidConfig:
     arch: str | None = None  # "cpu" | "cuda" | None (None: $PANCAKE_FLUID_ARCH, default cpu)
     pcisph_tolerance: float = 0.001  # PCISPH: mean relative compression to reach per substep [1]
     pcisph_min_iterations: int = 2  # [1]
-    pcisph_max_dt: float = (
-        0.001  # PCISPH substep cap [s]; its correction loop diverges near walls beyond ~2 ms
-    )
-
     pcisph_max_iterations: int = 60  # [1]
+    pcisph_max_dt: float = 0.001  # PCISPH substep cap [s]; its correction diverges near walls at ~2 ms
     viscosity_sweeps: int = 3  # Jacobi sweeps of the implicit viscosity step per substep [1]
     wall_margin: float = 0.9  # closest approach of a particle centre to a static wall, in radii [1]
     surface_threshold: float = 0.32  # colour-gradient threshold |n| * h above which sigma acts [1]
