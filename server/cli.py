@@ -14,11 +14,13 @@ from collections.abc import Callable, Sequence
 
 from server import cli_episodes, cli_generate, cli_predict, cli_serve
 from server.store import StoreError
+from sim.cli import add_play_command
 
 _COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
     cli_serve.add_parser,
     cli_episodes.add_parser,
     cli_generate.add_parser,
+    add_play_command,
     cli_predict.add_parser,
 ]
 

@@ -4,7 +4,7 @@
 "grip": g}`` (optionally ``"fingers": [4 values]``), one per ``Kitchen.step`` (60 Hz by default). An
 optional first line ``{"config": {...}, "seed": n}`` gives the kitchen config (``KitchenConfig.to_dict``
 form) and seed; ``--phase`` and ``--seed`` override them. :func:`write_command_file` writes such files.
-Scripted players (``--player scripted``) come with ``sim/players``; until then only files replay.
+``--player scripted`` plays one episode by a scripted player of ``--style`` (:mod:`sim.players`).
 """
 
 from __future__ import annotations
@@ -81,23 +81,37 @@ def play_file(
     finally:
         kitchen.close()
     if out is not None:
-        for e in sink.events:
-            data = json.dumps(dict(e.data), sort_keys=True) if e.data else ""
-            out.write(f"{e.t:8.3f} s  frame {e.frame_index:6d}  {e.kind.value:24s} {data}\n")
-        for r in results:
-            failure = f" ({r.failure.value})" if r.failure is not None else ""
-            out.write(f"{r.phase.value}: {r.outcome.value}{failure}\n")
-        out.write(f"status: {sink.status.value if sink.status else 'unknown'}, frames: {len(sink.frames)}\n")
+        print_episode(sink, results, out)
     return sink, results
+
+
+def print_episode(sink: MemorySink, results: Sequence[PhaseResult], out: TextIO) -> None:
+    """Print each event (time, frame, kind, data) and the outcome per phase."""
+    for e in sink.events:
+        data = json.dumps(dict(e.data), sort_keys=True) if e.data else ""
+        out.write(f"{e.t:8.3f} s  frame {e.frame_index:6d}  {e.kind.value:24s} {data}\n")
+    for r in results:
+        failure = f" ({r.failure.value})" if r.failure is not None else ""
+        out.write(f"{r.phase.value}: {r.outcome.value}{failure}\n")
+    out.write(f"status: {sink.status.value if sink.status else 'unknown'}, frames: {len(sink.frames)}\n")
+
+
+def _exit_code(results: Sequence[PhaseResult]) -> int:
+    return 0 if all(r.outcome.value != "failed" for r in results) else 1
 
 
 def _run_play(args: argparse.Namespace) -> int:
     if args.player == "scripted":
-        print(
-            "pancake play: scripted players are not available yet; pass --player FILE (a command file)",
-            file=sys.stderr,
-        )
-        return 2
+        from sim.players.session import play_scripted_episode
+
+        sink = MemorySink()
+        try:
+            _, results = play_scripted_episode(sink, args.phase or "flip", args.style, args.seed or 0)
+        except ValueError as exc:
+            print(f"pancake play: {exc}", file=sys.stderr)
+            return 2
+        print_episode(sink, results, sys.stdout)
+        return _exit_code(results)
     path = Path(args.player)
     if not path.is_file():
         print(f"pancake play: no command file at {path}", file=sys.stderr)
@@ -107,11 +121,11 @@ def _run_play(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"pancake play: {exc}", file=sys.stderr)
         return 2
-    return 0 if all(r.outcome.value != "failed" for r in results) else 1
+    return _exit_code(results)
 
 
 def add_play_command(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add ``play`` to an argparse sub-command set; the parser's ``func`` runs it and returns an exit code
+    """Add ``play`` to an argparse sub-command set; the parser's ``run`` runs it and returns an exit code
     (0 no phase failed, 1 a phase failed, 2 bad input)."""
     p = subparsers.add_parser("play", help="run a headless kitchen episode and print its events and outcome")
     p.add_argument("--player", required=True, help="a command file (JSON lines) to replay, or 'scripted'")
@@ -119,7 +133,10 @@ def add_play_command(subparsers: argparse._SubParsersAction) -> argparse.Argumen
         "--phase", choices=[ph.value for ph in PhaseSelect], default=None, help="override the phase"
     )
     p.add_argument("--seed", type=int, default=None, help="override the seed")
-    p.set_defaults(func=_run_play)
+    p.add_argument(
+        "--style", default="steady", help="the scripted player's style (careful, steady, hasty, clumsy)"
+    )
+    p.set_defaults(run=_run_play)
     return p
 
 
@@ -129,7 +146,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     sub = ap.add_subparsers(dest="command", required=True)
     add_play_command(sub)
     args = ap.parse_args(argv)
-    return args.func(args)
+    return args.run(args)
 
 
 if __name__ == "__main__":

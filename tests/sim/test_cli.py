@@ -15,7 +15,7 @@ def test_play_replays_a_file_and_prints_the_outcome(tmp_path, capsys):
     ap = argparse.ArgumentParser()
     add_play_command(ap.add_subparsers(dest="cmd"))
     args = ap.parse_args(["play", "--player", str(path)])
-    assert args.func(args) == 0
+    assert args.run(args) == 0
     out = capsys.readouterr().out
     assert "episode_started" in out and "episode_ended" in out
     assert "flip: not_attempted" in out and "frames: 31" in out
@@ -27,4 +27,14 @@ def test_play_rejects_missing_and_malformed_files(tmp_path, capsys):
     bad.write_text('{"position": [0, 0, 0.2]}\nnot json\n')
     assert main(["play", "--player", str(bad), "--phase", "flip"]) == 2
     assert "bad.jsonl:2" in capsys.readouterr().err
-    assert main(["play", "--player", "scripted"]) == 2
+    assert main(["play", "--player", "scripted", "--style", "lazy"]) == 2
+    assert "unknown player style 'lazy'" in capsys.readouterr().err
+
+
+def test_pancake_play_scripted_runs_a_scripted_episode(capsys):
+    from server.cli import main
+
+    code = main(["play", "--player", "scripted", "--style", "careful", "--seed", "3"])
+    out = capsys.readouterr().out
+    assert "spatula_grasped" in out and "flip:" in out
+    assert code == (1 if "flip: failed" in out else 0)
