@@ -9,7 +9,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from server.generate import GenerationSpec, dataset_card, generate, pending_tasks
+from server.generate import GenerationSpec, Quota, dataset_card, generate, pending_tasks
 from server.settings import Settings
 from server.store import Store
 
@@ -25,12 +25,15 @@ def run_generate(args: argparse.Namespace) -> int:
         seed=args.seed,
         phase=args.phase,
         styles=tuple(args.style) if args.style else GenerationSpec.__dataclass_fields__["styles"].default,
+        quotas=tuple(Quota.parse(q) for q in args.quota or ()),
     )
     url = _store_url(args)
     store = Store.open(url)
     command = "pancake " + shlex.join(sys.argv[1:]) if sys.argv[1:2] == ["generate"] else "pancake generate"
+    # with quotas the number played is not known ahead: the bar counts up to the index cap
     with tqdm(total=spec.episodes, desc=spec.dataset, unit="ep", disable=args.quiet) as bar:
-        bar.update(spec.episodes - len(pending_tasks(store, spec)))
+        if not spec.quotas:
+            bar.update(spec.episodes - len(pending_tasks(store, spec)))
 
         def progress(outcome) -> None:
             bar.set_postfix_str(",".join(f"{k}={v}" for k, v in outcome.results.items()) or outcome.status)
@@ -65,6 +68,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--phase", choices=["pour", "flip", "both"], default="flip")
     p.add_argument("--style", action="append", help="player style to draw from (repeatable; default: all)")
     p.add_argument("--dataset", help="dataset name (default: PHASE-seedSEED)")
+    p.add_argument(
+        "--quota",
+        action="append",
+        help="class balance LABEL[,LABEL]=N (repeatable), e.g. --quota ok=26 --quota pushed_off,fell_off=19; "
+        "--episodes is then the most indices to play",
+    )
     p.add_argument("--ray-address", help="run on a Ray cluster at this address (the ray extra)")
     p.add_argument("--store", help="store URL (default: PANCAKE_DATABASE_URL or PANCAKE_DATA_DIR)")
     p.add_argument("--card", help="also write the dataset card (Markdown) to this file")

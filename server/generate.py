@@ -20,17 +20,46 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from server.store import EpisodeFilter, Store
-from sim.episode import EpisodeStatus, Phase
+from sim.episode import EpisodeStatus, FailureKind, Phase
 
 EPISODE_NAMESPACE = uuid.UUID("6f1d8a62-4d0e-4c55-9a57-2f0f0c6b9e11")
 """UUID5 namespace of generated episode ids."""
 
 
 @dataclass(frozen=True)
+class Quota:
+    """``count`` episodes whose result is one of ``labels`` (``ok`` or failure kinds, e.g. ``fell_off``)."""
+
+    labels: frozenset[str]
+    count: int
+
+    @classmethod
+    def parse(cls, text: str) -> Quota:
+        """``"ok=26"`` or ``"pushed_off,fell_off=19"``."""
+        labels, sep, count = text.partition("=")
+        names = frozenset(label.strip() for label in labels.split(",") if label.strip())
+        if not sep or not names or not count.strip().isdigit():
+            raise ValueError(
+                f"quota {text!r}: expected LABEL[,LABEL...]=COUNT, e.g. ok=26 or pushed_off,fell_off=19"
+            )
+        known = {"ok"} | {f.value for f in FailureKind}
+        if names - known:
+            raise ValueError(
+                f"quota {text!r}: unknown results {sorted(names - known)}; known: {sorted(known)}"
+            )
+        return cls(names, int(count))
+
+
+@dataclass(frozen=True)
 class GenerationSpec:
     """What to generate: ``episodes`` episodes of ``phase`` named ``dataset``, from ``seed``.
 
-    ``styles`` are drawn uniformly per episode (seeded) from the named player styles.
+    ``styles`` are drawn uniformly per episode (seeded) from the named player styles. With ``quotas``
+    (a class balance such as the paper's 26 ok and 19 pushed or fell off), episodes are played in index
+    order into the pool ``<dataset>.pool`` until the quotas are filled or ``episodes`` indices are used,
+    and the dataset is the first episodes, in index order, that fit a quota: a choice made on the
+    physics' labels, deterministic for the seed. The rest stay in the pool (kept, never deleted). The
+    label is the flip's result for flip and both, the pour's for pour.
     """
 
     dataset: str
@@ -38,6 +67,21 @@ class GenerationSpec:
     seed: int
     phase: str = "flip"
     styles: tuple[str, ...] = ("careful", "steady", "hasty", "clumsy")
+    quotas: tuple[Quota, ...] = ()
+
+    @property
+    def pool(self) -> str:
+        """Where quota generation plays its episodes before choosing the dataset's."""
+        return f"{self.dataset}.pool"
+
+    @property
+    def target_dataset(self) -> str:
+        """The dataset new episodes are written to."""
+        return self.pool if self.quotas else self.dataset
+
+    @property
+    def quota_phase(self) -> Phase:
+        return Phase.POUR if self.phase == "pour" else Phase.FLIP
 
     def __post_init__(self) -> None:
         from sim.config import PhaseSelect
@@ -77,7 +121,7 @@ def plan_task(spec: GenerationSpec, index: int, attempt: int = 0) -> EpisodeTask
     episode_seed = int(rng.integers(2**31 - 1))
     name = f"{spec.dataset}/{spec.seed}/{spec.phase}/{index}/{attempt}"
     return EpisodeTask(
-        dataset=spec.dataset,
+        dataset=spec.target_dataset,
         index=index,
         attempt=attempt,
         dataset_seed=spec.seed,
@@ -88,19 +132,59 @@ def plan_task(spec: GenerationSpec, index: int, attempt: int = 0) -> EpisodeTask
     )
 
 
-def pending_tasks(store: Store, spec: GenerationSpec) -> list[EpisodeTask]:
-    """Tasks still to play: indices without a complete episode, each at its next attempt number."""
+def _generated(store: Store, spec: GenerationSpec) -> list:
+    """Summaries of this spec's episodes (seed and phase match) in the dataset and its pool."""
+    names = [spec.dataset, spec.pool] if spec.quotas else [spec.dataset]
+    out = []
+    for name in names:
+        for summary in store.list_episodes(EpisodeFilter(dataset=name)):
+            generation = summary.meta.player_params.get("generation") or {}
+            if generation.get("seed") == spec.seed and generation.get("phase") == spec.phase:
+                out.append(summary)
+    return out
+
+
+def pending_tasks(store: Store, spec: GenerationSpec, upto: int | None = None) -> list[EpisodeTask]:
+    """Tasks still to play among indices ``0 .. min(upto, episodes) - 1``: those without a complete
+    episode, each at its next attempt number."""
     done: set[int] = set()
     attempts: Counter[int] = Counter()
-    for summary in store.list_episodes(EpisodeFilter(dataset=spec.dataset)):
-        generation = summary.meta.player_params.get("generation") or {}
-        if generation.get("seed") != spec.seed or generation.get("phase") != spec.phase:
-            continue
-        index = generation.get("index")
+    for summary in _generated(store, spec):
+        index = summary.meta.player_params["generation"].get("index")
         attempts[index] += 1
         if summary.meta.status is EpisodeStatus.COMPLETE:
             done.add(index)
-    return [plan_task(spec, i, attempts[i]) for i in range(spec.episodes) if i not in done]
+    end = spec.episodes if upto is None else min(upto, spec.episodes)
+    return [plan_task(spec, i, attempts[i]) for i in range(end) if i not in done]
+
+
+def assign_quotas(store: Store, spec: GenerationSpec) -> bool:
+    """Choose the dataset's episodes: walk complete episodes in index order (up to the first index
+    not yet complete) and keep each whose label fits a quota with room. Returns whether every quota
+    is full."""
+    complete = {
+        s.meta.player_params["generation"]["index"]: s
+        for s in _generated(store, spec)
+        if s.meta.status is EpisodeStatus.COMPLETE
+    }
+    room = [q.count for q in spec.quotas]
+    keep, pool = [], []
+    index = 0
+    while index in complete:
+        summary = complete[index]
+        result = summary.meta.result(spec.quota_phase)
+        label = None if result is None else (result.failure.value if result.failure else result.outcome.value)
+        slot = next((i for i, q in enumerate(spec.quotas) if label in q.labels and room[i] > 0), None)
+        if slot is None:
+            pool.append(summary.meta.episode_id)
+        else:
+            room[slot] -= 1
+            keep.append(summary.meta.episode_id)
+        index += 1
+    pool += [s.meta.episode_id for i, s in complete.items() if i >= index]
+    store.assign_dataset(keep, spec.dataset)
+    store.assign_dataset(pool, spec.pool)
+    return not any(room)
 
 
 @dataclass(frozen=True)
@@ -249,12 +333,26 @@ def generate(
     ray_address: str | None = None,
     on_result: Callable[[EpisodeOutcome], None] | None = None,
 ) -> list[EpisodeOutcome]:
-    """Play every pending episode of ``spec`` and return what was played this run."""
-    tasks = pending_tasks(store, spec)
-    runner = run_ray(store_url, tasks, ray_address) if ray_address else run_local(store_url, tasks, workers)
-    played = []
-    for outcome in runner:
-        played.append(outcome)
-        if on_result is not None:
-            on_result(outcome)
+    """Play every pending episode of ``spec`` (with quotas: until they are full) and return what was
+    played this run."""
+
+    def run(tasks: list[EpisodeTask]) -> Iterator[EpisodeOutcome]:
+        return run_ray(store_url, tasks, ray_address) if ray_address else run_local(store_url, tasks, workers)
+
+    played: list[EpisodeOutcome] = []
+
+    def play(tasks: list[EpisodeTask]) -> None:
+        for outcome in run(tasks):
+            played.append(outcome)
+            if on_result is not None:
+                on_result(outcome)
+
+    if not spec.quotas:
+        play(pending_tasks(store, spec))
+        return played
+    batch = max(8, 2 * workers)
+    upto = 0
+    while not assign_quotas(store, spec) and upto < spec.episodes:
+        upto += batch
+        play(pending_tasks(store, spec, upto=upto))
     return played

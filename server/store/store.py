@@ -283,6 +283,15 @@ class Store:
                 self._add_events(session, row, events, 0)
                 row.ended_at = _now()
 
+    def assign_dataset(self, episode_ids: Sequence[str], dataset: str) -> None:
+        """Make the episodes ``episode_ids`` members of ``dataset`` (one transaction)."""
+        if not episode_ids:
+            return
+        with self.session() as session, session.begin():
+            session.execute(
+                update(EpisodeRow).where(EpisodeRow.id.in_(list(episode_ids))).values(dataset=dataset)
+            )
+
     def has_episode(self, episode_id: str) -> bool:
         """Whether an episode with this id is stored."""
         with self.session() as session:

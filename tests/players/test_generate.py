@@ -153,3 +153,56 @@ def test_killed_generation_completes_on_rerun_without_duplicates(tmp_path):
     assert len(aborted) == 1 and aborted[0].meta.results == ()  # the killed attempt is kept, unlabelled
     assert all(s.meta.outcome in (Outcome.OK, Outcome.FAILED, Outcome.NOT_ATTEMPTED) for s in complete)
     store.close()
+
+
+def _fake_generated(store, spec, index, label):
+    """An episode as generation writes it, with the physics' label ``label`` (for the quota walk)."""
+    from factories import make_frames, make_meta
+
+    from server.store import EpisodeWriter
+    from sim.episode import FailureKind, Phase, PhaseResult
+
+    task = plan_task(spec, index)
+    writer = EpisodeWriter(store)
+    writer.begin(
+        make_meta(
+            episode_id=task.episode_id,
+            dataset=spec.target_dataset,
+            player_params={
+                "generation": {"seed": spec.seed, "index": index, "attempt": 0, "phase": spec.phase}
+            },
+        )
+    )
+    writer.append_frames(make_frames(5))
+    result = (
+        PhaseResult(Phase.FLIP, Outcome.OK)
+        if label == "ok"
+        else PhaseResult(Phase.FLIP, Outcome.FAILED, FailureKind(label))
+    )
+    writer.finish(EpisodeStatus.COMPLETE, [result])
+    return task.episode_id
+
+
+def test_quotas_keep_the_first_episodes_in_index_order_that_fit(tmp_path):
+    from server.generate import Quota, assign_quotas
+
+    store = Store.open(f"sqlite:///{tmp_path / 's.sqlite3'}")
+    spec = GenerationSpec(
+        dataset="paper",
+        episodes=50,
+        seed=1,
+        quotas=(Quota.parse("ok=2"), Quota.parse("pushed_off,fell_off=2")),
+    )
+    labels = ["fell_off", "not_turned", "ok", "ok", "ok", "pushed_off", "fell_off"]
+    ids = [_fake_generated(store, spec, i, label) for i, label in enumerate(labels[:5])]
+    assert assign_quotas(store, spec) is False  # one failure short
+    ids += [_fake_generated(store, spec, i, label) for i, label in enumerate(labels[5:], start=5)]
+    assert assign_quotas(store, spec) is True
+    kept = {s.meta.episode_id for s in store.list_episodes(EpisodeFilter(dataset="paper"))}
+    assert kept == {ids[0], ids[2], ids[3], ids[5]}  # not_turned and the surplus ones stay in the pool
+    pooled = {s.meta.episode_id for s in store.list_episodes(EpisodeFilter(dataset="paper.pool"))}
+    assert pooled == {ids[1], ids[4], ids[6]}
+    with pytest.raises(ValueError, match="unknown results"):
+        Quota.parse("great=3")
+    with pytest.raises(ValueError, match="LABEL"):
+        Quota.parse("ok")
