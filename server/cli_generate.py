@@ -74,7 +74,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="class balance LABEL[,LABEL]=N (repeatable), e.g. --quota ok=26 --quota pushed_off,fell_off=19; "
         "--episodes is then the most indices to play",
     )
-    p.add_argument("--ray-address", help="run on a Ray cluster at this address (the ray extra)")
+    p.add_argument(
+        "--ray-address", help="run on a Ray cluster at this address ('local' starts one here; the ray extra)"
+    )
     p.add_argument("--store", help="store URL (default: PANCAKE_DATABASE_URL or PANCAKE_DATA_DIR)")
     p.add_argument("--card", help="also write the dataset card (Markdown) to this file")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

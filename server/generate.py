@@ -11,6 +11,7 @@ The physics labels every episode; nothing here sets an outcome.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import time
 import uuid
 from collections import Counter
@@ -255,12 +256,19 @@ def run_local(store_url: str, tasks: Sequence[EpisodeTask], workers: int) -> Ite
 
 
 def run_ray(store_url: str, tasks: Sequence[EpisodeTask], address: str) -> Iterator[EpisodeOutcome]:
-    """Play ``tasks`` on a Ray cluster at ``address`` (the ``ray`` extra); results as they finish."""
+    """Play ``tasks`` on a Ray cluster at ``address`` (the ``ray`` extra; ``local`` starts one on this
+    machine); results as they finish. Every worker must reach the store at ``store_url``: a shared
+    PostgreSQL for a real cluster."""
     try:
         import ray
     except ImportError:
         raise ValueError("--ray-address needs Ray: pip install 'pancake-kitchen[ray]'") from None
-    ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
+    options: dict = {"ignore_reinit_error": True, "log_to_driver": False}
+    if address == "local":
+        # a one-machine cluster, for trying Ray out and for tests: loopback only, no dashboard
+        options |= {"include_dashboard": False, "_node_ip_address": "127.0.0.1"}
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # and it reports nothing anywhere
+    ray.init(address=address, **options)
     remote = ray.remote(run_task)
     pending = [remote.remote(store_url, t) for t in tasks]
     while pending:
