@@ -19,15 +19,11 @@ from server.api import episodes
 from server.metrics import Metrics
 from server.settings import Settings
 from server.store import Store
+from sim.episode import software_version
 
 log = logging.getLogger(__name__)
 
-try:
-    from importlib.metadata import version
-
-    SOFTWARE_VERSION = version("pancake-kitchen")
-except Exception:
-    SOFTWARE_VERSION = "0+unknown"
+SOFTWARE_VERSION = software_version() or "0+unknown"
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:

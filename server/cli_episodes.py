@@ -10,7 +10,7 @@ from pathlib import Path
 from server.export import export_lerobot, export_parquet, import_parquet
 from server.settings import Settings
 from server.store import EpisodeFilter, EpisodeSummary, Store
-from sim.episode import EpisodeStatus, Outcome, frame_arrays
+from sim.episode import EpisodeStatus, Outcome
 
 
 def _date(text: str) -> datetime:
@@ -90,21 +90,19 @@ def run_list(args: argparse.Namespace) -> int:
 
 def run_show(args: argparse.Namespace) -> int:
     store = _open(args)
-    episode = store.load_episode(args.episode_id)
     summary = store.summary(args.episode_id)
+    events = store.load_events(args.episode_id)
     if args.json:
-        print(
-            json.dumps({**_summary_dict(summary), "events": [e.to_dict() for e in episode.events]}, indent=2)
-        )
+        print(json.dumps({**_summary_dict(summary), "events": [e.to_dict() for e in events]}, indent=2))
         return 0
     for key, value in _summary_dict(summary).items():
         print(f"{key:17} {json.dumps(value) if isinstance(value, (dict, list)) else value}")
-    arrays = frame_arrays(episode.frames)
-    if episode.frames.num_rows:
-        duration = arrays["t"][-1] - arrays["t"][0]
-        print(f"{'duration':17} {duration:.3f} s over {episode.frames.num_rows} frames")
+    if summary.n_frames:
+        # frames are at a constant rate, so the duration follows from their count
+        duration = (summary.n_frames - 1) / summary.meta.frame_rate_hz
+        print(f"{'duration':17} {duration:.3f} s over {summary.n_frames} frames")
     print("events:")
-    for event in episode.events:
+    for event in events:
         print(
             f"  {event.t:9.3f} s  frame {event.frame_index:6}  {event.kind.value:24} {json.dumps(dict(event.data))}"
         )

@@ -21,6 +21,7 @@ import uuid
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from datetime import UTC, datetime
+from importlib import metadata
 from typing import Any, Protocol, TypeVar
 
 import numpy as np
@@ -493,6 +494,14 @@ def validate_frame_table(table: pa.Table) -> pa.Table:
 
 
 # --- episodes and segments ----------------------------------------------------------------------
+
+
+def software_version() -> str:
+    """The installed pancake-kitchen version ('' when running from a tree that was never installed)."""
+    try:
+        return metadata.version("pancake-kitchen")
+    except metadata.PackageNotFoundError:
+        return ""
 
 
 def new_episode_id() -> str:

@@ -20,7 +20,7 @@ import numpy as np
 
 from sim.config import KitchenConfig
 from sim.episode import PhaseResult
-from sim.kitchen import Command, Kitchen
+from sim.kitchen import Command, Kitchen, KitchenState
 from sim.spatula import NECK
 from sim.transforms import conjugate, from_axis_angle, multiply, rotate, slerp
 
@@ -81,10 +81,10 @@ def hand_for_object(
 
 
 def relative_pose(
-    kitchen: Kitchen, obj_pos: np.ndarray, obj_quat: np.ndarray
+    st: KitchenState, obj_pos: np.ndarray, obj_quat: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Pose of an object (given in the world) in the palm frame of the kitchen's current state."""
-    st = kitchen.state
+    """Pose of an object (given in the world) in the palm frame of the hand in state ``st``: what a
+    player sees of an object in the hand."""
     iq = conjugate(st.hand_quat)
     return rotate(iq, obj_pos - st.hand_pos), multiply(iq, obj_quat)
 
@@ -279,7 +279,7 @@ def play_pour(
     st = kitchen.reset(seed)
     kitchen.run(interpolate(cup_grasp_keys(cfg, st.hand_pos, start_quat=st.hand_quat), cfg.command_dt))
     st = kitchen.state
-    rel = relative_pose(kitchen, st.cup_pos, st.cup_quat)
+    rel = relative_pose(st, st.cup_pos, st.cup_quat)
     keys = pour_keys(rel, spot, height, st.hand_pos, st.hand_quat, kitchen.t, **kw)
     kitchen.run(interpolate(keys, cfg.command_dt))
     for _ in range(round(cook_wait / cfg.command_dt)):
@@ -307,7 +307,7 @@ def play_flip(
     st = kitchen.reset(seed)
     kitchen.run(interpolate(spatula_grasp_keys(cfg, st.hand_pos), cfg.command_dt))
     st = kitchen.state
-    rel = relative_pose(kitchen, st.spatula_pos, st.spatula_quat)
+    rel = relative_pose(st, st.spatula_pos, st.spatula_quat)
     radius = 0.25 * (cfg.pancake.diameter[0] + cfg.pancake.diameter[1])
     xy = st.pancake_pos[:2] if st.pancake_present else np.array(cfg.pancake.position)
     keys = flip_keys(

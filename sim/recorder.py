@@ -3,14 +3,14 @@
 It lives outside the kitchen (as robosuite's data-collection wrapper does): the kitchen steps the
 physics; the recorder turns its states into 60 Hz :class:`sim.episode.Frame` rows (Euler angles
 unwrapped over time), passes the events on, and stores the scene config and seed in the episode's
-metadata so the episode can be replayed. Frames and events are buffered and flushed every
-``flush_every`` frames (at least once a second by default) and when the episode ends.
+metadata so the episode can be replayed. Frames and events go to the sink every ``flush_every``
+frames (every frame by default: the sink decides when to persist, the store's writer at least once a
+second, so buffering here too would add to what a killed process loses) and when the episode ends.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from importlib import metadata
 from typing import Any
 
 import numpy as np
@@ -25,20 +25,13 @@ from sim.episode import (
     PhaseResult,
     new_episode_id,
     quat_to_euler,
+    software_version,
     unwrap_angles,
 )
 from sim.kitchen import Command, Kitchen, KitchenState, StepResult
 
 STEPS_PER_FRAME = 4
 """Physics steps (1/240 s) per recorded frame (1/60 s)."""
-
-
-def software_version() -> str:
-    """The installed pancake-kitchen version ('' when not installed)."""
-    try:
-        return metadata.version("pancake-kitchen")
-    except metadata.PackageNotFoundError:
-        return ""
 
 
 class Recorder:
@@ -56,7 +49,7 @@ class Recorder:
         player: str = "anonymous",
         device: str = "unknown",
         player_params: Mapping[str, Any] | None = None,
-        flush_every: int = 60,
+        flush_every: int = 1,
         dataset: str = "",
     ):
         spc = kitchen.config.steps_per_command

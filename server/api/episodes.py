@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import tempfile
 from datetime import datetime
 from pathlib import Path
@@ -63,13 +64,14 @@ def download_episode(store: StoreDep, episode_id: str) -> FileResponse:
     """The episode as a re-importable Parquet export."""
     if not store.has_episode(episode_id):
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no episode {episode_id!r}")
-    tmp = Path(tempfile.mkdtemp()) / f"{episode_id}.parquet"
+    folder = Path(tempfile.mkdtemp())
+    tmp = folder / f"{episode_id}.parquet"
     export_parquet(store, [episode_id], tmp)
     return FileResponse(
         tmp,
         media_type="application/vnd.apache.parquet",
         filename=tmp.name,
-        background=BackgroundTask(tmp.unlink),
+        background=BackgroundTask(shutil.rmtree, folder),
     )
 
 

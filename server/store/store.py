@@ -420,30 +420,42 @@ class Store:
                 self._meta(row, name), row.n_frames, row.n_events, _utc(row.ended_at), row.abort_reason
             )
 
-    def load_frames(self, episode_id: str) -> pa.Table:
-        """The episode's frame table, all flushed chunks in order."""
-        self.summary(episode_id)
-        with self.session() as session:
-            chunks = session.scalars(
-                select(FrameChunkRow.data)
-                .where(FrameChunkRow.episode_id == episode_id)
-                .order_by(FrameChunkRow.chunk_index)
-            ).all()
+    def _require(self, session: Session, episode_id: str) -> None:
+        if session.get(EpisodeRow, episode_id) is None:
+            raise EpisodeNotFoundError(f"no episode {episode_id!r} in the store (see: pancake episodes list)")
+
+    @staticmethod
+    def _frames(session: Session, episode_id: str) -> pa.Table:
+        chunks = session.scalars(
+            select(FrameChunkRow.data)
+            .where(FrameChunkRow.episode_id == episode_id)
+            .order_by(FrameChunkRow.chunk_index)
+        ).all()
         if not chunks:
             return FRAME_SCHEMA.empty_table()
         return pa.concat_tables([decode_frames(c) for c in chunks]).combine_chunks()
 
+    @staticmethod
+    def _events(session: Session, episode_id: str) -> list[Event]:
+        rows = session.scalars(
+            select(EventRow).where(EventRow.episode_id == episode_id).order_by(EventRow.seq)
+        )
+        return [Event(r.kind, r.t, r.frame_index, r.data) for r in rows]
+
+    def load_frames(self, episode_id: str) -> pa.Table:
+        """The episode's frame table, all flushed chunks in order."""
+        with self.session() as session:
+            self._require(session, episode_id)
+            return self._frames(session, episode_id)
+
     def load_events(self, episode_id: str) -> list[Event]:
         """The episode's events in recording order."""
-        self.summary(episode_id)
         with self.session() as session:
-            rows = session.scalars(
-                select(EventRow).where(EventRow.episode_id == episode_id).order_by(EventRow.seq)
-            ).all()
-            return [Event(r.kind, r.t, r.frame_index, r.data) for r in rows]
+            self._require(session, episode_id)
+            return self._events(session, episode_id)
 
     def load_episode(self, episode_id: str) -> StoredEpisode:
-        """Metadata, frames and events of one episode."""
-        return StoredEpisode(
-            self.summary(episode_id).meta, self.load_frames(episode_id), self.load_events(episode_id)
-        )
+        """Metadata, frames and events of one episode (one read of each)."""
+        meta = self.summary(episode_id).meta
+        with self.session() as session:
+            return StoredEpisode(meta, self._frames(session, episode_id), self._events(session, episode_id))

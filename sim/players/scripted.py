@@ -22,10 +22,17 @@ import numpy as np
 from sim.config import KitchenConfig, PhaseSelect
 from sim.episode import HeldObject, quat_to_euler
 from sim.kitchen import Command, KitchenState
-from sim.motions import KeyPose, cup_grasp_keys, flip_keys, hand_for_object, pour_keys, spatula_grasp_keys
+from sim.motions import (
+    KeyPose,
+    cup_grasp_keys,
+    flip_keys,
+    hand_for_object,
+    pour_keys,
+    relative_pose,
+    spatula_grasp_keys,
+)
 from sim.players.humanize import Tremor, human_commands
 from sim.players.styles import FlipParams, PlayerStyle, PourParams, params_dict
-from sim.transforms import conjugate, multiply, rotate
 
 Stage = Callable[[KitchenState], list[KeyPose] | None]
 """A stage plans key poses from what is visible now; None means the stage is still waiting."""
@@ -108,17 +115,10 @@ class ScriptedPlayer:
     def _grasp_cup(self, state: KitchenState) -> list[KeyPose]:
         return cup_grasp_keys(self.config, state.target_pos, t0=state.t)
 
-    def _held_pose(
-        self, state: KitchenState, pos: np.ndarray, quat: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """The pose of a held object in the palm frame, as the player sees it in the hand."""
-        inv = conjugate(state.hand_quat)
-        return rotate(inv, pos - state.hand_pos), multiply(inv, quat)
-
     def _pour_stage(self, state: KitchenState) -> list[KeyPose]:
         p = self.pour
         return pour_keys(
-            self._held_pose(state, state.cup_pos, state.cup_quat),
+            relative_pose(state, state.cup_pos, state.cup_quat),
             (p.pour_offset_x, p.pour_offset_y),
             p.pour_height,
             state.target_pos,
@@ -130,7 +130,7 @@ class ScriptedPlayer:
         )
 
     def _put_cup_down(self, state: KitchenState) -> list[KeyPose]:
-        rel = self._held_pose(state, state.cup_pos, state.cup_quat)
+        rel = relative_pose(state, state.cup_pos, state.cup_quat)
         return self._put_down(state, self._initial.cup_pos, rel)
 
     def _waited(self, state: KitchenState) -> float:
@@ -189,7 +189,7 @@ class ScriptedPlayer:
 
     def _flip_stage(self, state: KitchenState) -> list[KeyPose]:
         f = self.flip
-        rel = self._held_pose(state, state.spatula_pos, state.spatula_quat)
+        rel = relative_pose(state, state.spatula_pos, state.spatula_quat)
         pancake_xy = (float(state.pancake_pos[0]), float(state.pancake_pos[1]) + f.slide_offset)
         radius = 0.25 * float(sum(self.config.pancake.diameter))
         return flip_keys(
@@ -208,7 +208,7 @@ class ScriptedPlayer:
         )
 
     def _put_spatula_down(self, state: KitchenState) -> list[KeyPose]:
-        rel = self._held_pose(state, state.spatula_pos, state.spatula_quat)
+        rel = relative_pose(state, state.spatula_pos, state.spatula_quat)
         return self._put_down(state, self._initial.spatula_pos, rel)
 
     def _put_down(

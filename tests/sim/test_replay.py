@@ -22,7 +22,7 @@ def record_flip(cfg: KitchenConfig, seed: int) -> tuple[MemorySink, Recorder]:
     st = rec.reset(seed)
     rec.run(interpolate(spatula_grasp_keys(cfg, st.hand_pos), cfg.command_dt))
     st = kitchen.state
-    rel = relative_pose(kitchen, st.spatula_pos, st.spatula_quat)
+    rel = relative_pose(st, st.spatula_pos, st.spatula_quat)
     keys = flip_keys(
         cfg, rel, st.pancake_pos[:2], 0.05, math.radians(4), 0.3, st.hand_pos, st.hand_quat, kitchen.t
     )
