@@ -15,7 +15,7 @@ from fastapi import FastAPI, Request, Response
 from fastapi.middleware.cors import CORSMiddleware
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 
-from server.api import episodes
+from server.api import episodes, leaderboard, pages
 from server.metrics import Metrics
 from server.settings import Settings
 from server.store import Store
@@ -75,4 +75,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return Response(generate_latest(metrics.registry), media_type=CONTENT_TYPE_LATEST)
 
     app.include_router(episodes.router)
+    app.include_router(leaderboard.router)
+    app.include_router(pages.router)
     return app
