@@ -18,19 +18,13 @@ import shlex
 import sys
 from pathlib import Path
 
-from predictor import (
-    OutcomePredictor,
-    cross_validate,
-    extract_segments,
-    model_card,
-    save_model,
-    write_report,
-)
+from predictor import OutcomePredictor, cross_validate, save_model, write_report
 from predictor.segmentation import SegmentRecord
 from server.export import read_parquet_export
 from server.settings import Settings
-from server.store import EpisodeFilter, Store
-from sim.episode import EpisodeStatus, Phase
+from server.store import Store
+from server.training import labelled_segments, stored_episodes, train_model
+from sim.episode import Phase
 
 log = logging.getLogger(__name__)
 
@@ -63,33 +57,22 @@ def load_segments(args: argparse.Namespace) -> list[SegmentRecord]:
     """The labelled ``--phase`` segments of ``--dataset`` (complete episodes only)."""
     if args.parquet is not None:
         episodes = [e for e in read_parquet_export(args.parquet) if e.meta.dataset == args.dataset]
+        if not episodes:
+            raise ValueError(f"no episodes of dataset {args.dataset!r} in {args.parquet}")
     else:
         store = Store.open(args.store or Settings().store_url())
         try:
-            summaries = store.list_episodes(
-                EpisodeFilter(dataset=args.dataset, status=EpisodeStatus.COMPLETE)
-            )
-            episodes = [store.load_episode(s.meta.episode_id) for s in summaries]
+            episodes = stored_episodes(store, args.dataset)
         finally:
             store.close()
-    if not episodes:
-        raise ValueError(
-            f"no complete episodes of dataset {args.dataset!r} (see: pancake episodes list --dataset)"
-        )
-    segments = extract_segments(episodes, args.phase, group_key=args.group_key, skip_short=True)
-    n_fail = sum(s.failed for s in segments)
-    log.info("%d %s segments (%d failed) from %d episodes", len(segments), args.phase, n_fail, len(episodes))
-    return segments
+    return labelled_segments(episodes, args.phase, group_key=args.group_key)
 
 
 def run_train(args: argparse.Namespace) -> int:
     segments = load_segments(args)
-    model = OutcomePredictor(**_params(args)).fit(segments)
-    out = args.out or Settings().data_dir / "models" / f"{args.phase}.npz"
     command = "pancake " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    card = model_card(
-        model, args.dataset, {"inner_cv_balanced_accuracy": model.cv_balanced_accuracy_}, command
-    )
+    model, card = train_model(segments, _params(args), args.dataset, command)
+    out = args.out or Settings().data_dir / "models" / f"{args.phase}.npz"
     path = save_model(model, Path(out), card)
     print(
         f"wrote {path}: states {[s + 1 for s in model.states_ if s is not None]}, "
