@@ -15,10 +15,13 @@ from fastapi import FastAPI, Request, Response
 from fastapi.middleware.cors import CORSMiddleware
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 
-from server.api import episodes, leaderboard, pages
+from server.api import episodes, leaderboard, models, pages
+from server.live_models import ModelRegistry
 from server.metrics import Metrics
 from server.settings import Settings
 from server.store import Store
+from server.store.model_catalog import ModelCatalog
+from server.training_jobs import TrainingJobs
 from sim.episode import software_version
 
 log = logging.getLogger(__name__)
@@ -32,14 +35,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        app.state.store = Store.open(settings.store_url())
-        log.info(
-            "store open", extra={"store": app.state.store.engine.url.render_as_string(hide_password=True)}
-        )
+        app.state.store = store = Store.open(settings.store_url())
+        log.info("store open", extra={"store": store.engine.url.render_as_string(hide_password=True)})
+        catalog = ModelCatalog(store)
+        app.state.models = ModelRegistry(catalog, settings.data_dir / "model-cache", settings.models_path())
+        app.state.training = TrainingJobs(settings.store_url(), catalog)
         try:
             yield
         finally:
-            app.state.store.close()
+            app.state.training.shutdown()
+            store.close()
 
     app = FastAPI(title="pancake-kitchen", version=SOFTWARE_VERSION, lifespan=lifespan)
     app.state.settings = settings
@@ -76,5 +81,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     app.include_router(episodes.router)
     app.include_router(leaderboard.router)
+    app.include_router(models.router)
     app.include_router(pages.router)
     return app

@@ -106,3 +106,25 @@ class FrameChunkRow(Base):
     data: Mapped[bytes] = mapped_column(LargeBinary, nullable=False)
 
     __table_args__ = (UniqueConstraint("episode_id", "chunk_index", name="uq_frame_chunks_episode_chunk"),)
+
+
+class ModelRow(Base):
+    """A trained outcome-detector model file (the predictor's ``.npz``), shared by every server.
+
+    ``data`` holds the file's bytes; ``sha256`` names them, so a server caches a model on disk once
+    per content. ``card`` is the model card (training episodes, metrics, software versions).
+    """
+
+    __tablename__ = "models"
+
+    id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    segment: Mapped[str] = mapped_column(String(20), nullable=False)
+    dataset: Mapped[str] = mapped_column(String(200), nullable=False)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), nullable=False)
+    source: Mapped[str] = mapped_column(String(40), nullable=False)
+    sha256: Mapped[str] = mapped_column(String(64), nullable=False)
+    n_bytes: Mapped[int] = mapped_column(Integer, nullable=False)
+    card: Mapped[dict] = mapped_column(JSON, nullable=False)
+    data: Mapped[bytes] = mapped_column(LargeBinary, nullable=False)
+
+    __table_args__ = (Index("ix_models_segment_created", "segment", "created_at"),)
