@@ -13,6 +13,7 @@ import sys
 from collections.abc import Callable, Sequence
 
 from server import cli_episodes, cli_generate, cli_predict, cli_serve
+from server.bridges import cli as cli_bridge
 from server.store import StoreError
 from sim.cli import add_play_command
 
@@ -22,6 +23,7 @@ _COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
     cli_generate.add_parser,
     add_play_command,
     cli_predict.add_parser,
+    cli_bridge.add_parser,
 ]
 
 

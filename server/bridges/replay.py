@@ -1,0 +1,134 @@
+"""The replay bridge: a recorded episode's commands streamed in real time, as a device would.
+
+The recording is the frame table of a stored episode (by id, from the store) or of an exported
+Parquet bundle (``pancake episodes export``): each frame's commanded target (``target_pos``,
+``target_quat``) and ``grip``, played at the frame's time ``t`` (60 Hz) after the bridge has
+connected. The recorded finger closures are the hand's measured state, not commands, so they are
+not sent (the grip drives the fingers as it did when recorded). Played into a session of the same
+phase and seed, the physics judges the episode again: for demos, load tests and bug reports.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from server.bridges.client import InputSlot, PoseSample
+from server.bridges.errors import BridgeError
+from server.export import ExportFormatError, read_parquet_export
+from server.store import EpisodeNotFoundError, Store, StoredEpisode
+from sim.episode import EpisodeMeta, frame_arrays
+
+
+@dataclass(frozen=True)
+class Recording:
+    """The commands of one episode: times ``t`` (n,) s from the first frame, ``positions`` (n, 3)
+    m, ``quaternions`` (n, 4) wxyz and ``grip`` (n,), with the episode's metadata."""
+
+    meta: EpisodeMeta
+    t: np.ndarray
+    positions: np.ndarray
+    quaternions: np.ndarray
+    grip: np.ndarray
+
+    @classmethod
+    def from_episode(cls, episode: StoredEpisode) -> Recording:
+        if episode.frames.num_rows == 0:
+            raise BridgeError(f"episode {episode.meta.episode_id} has no frames to replay")
+        cols = frame_arrays(episode.frames)
+        return cls(
+            meta=episode.meta,
+            t=cols["t"] - cols["t"][0],
+            positions=cols["target_pos"],
+            quaternions=cols["target_quat"],
+            grip=np.clip(cols["grip"], 0.0, 1.0),
+        )
+
+    def sample(self, i: int) -> PoseSample:
+        p, q = self.positions[i], self.quaternions[i]
+        return PoseSample(
+            position=(float(p[0]), float(p[1]), float(p[2])),
+            quaternion=(float(q[0]), float(q[1]), float(q[2]), float(q[3])),
+            grip=float(self.grip[i]),
+        )
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+
+def load_recording(episode: str, store_url: str, episode_id: str | None = None) -> Recording:
+    """The recording named by ``episode``: an exported Parquet file (``episode_id`` picks one of
+    several in it) or an episode id in the store at ``store_url``."""
+    path = Path(episode)
+    if path.suffix == ".parquet" or path.is_file():
+        try:
+            episodes = read_parquet_export(path)
+        except ExportFormatError as exc:
+            raise BridgeError(str(exc)) from None
+        ids = [e.meta.episode_id for e in episodes]
+        if episode_id is not None:
+            if episode_id not in ids:
+                raise BridgeError(f"{path} holds no episode {episode_id}; it holds {', '.join(ids)}")
+            return Recording.from_episode(episodes[ids.index(episode_id)])
+        if len(episodes) != 1:
+            raise BridgeError(
+                f"{path} holds {len(episodes)} episodes; pick one with --episode-id ({', '.join(ids)})"
+            )
+        return Recording.from_episode(episodes[0])
+    store = Store.open(store_url)
+    try:
+        return Recording.from_episode(store.load_episode(episode))
+    except EpisodeNotFoundError:
+        raise BridgeError(
+            f"no episode {episode!r} in the store {store_url}; list them with 'pancake episodes list', "
+            "or give an exported .parquet file"
+        ) from None
+    finally:
+        store.close()
+
+
+class ReplaySource:
+    """Plays a :class:`Recording` into ``slot`` in a thread: waits for the connection, then puts
+    frame ``i`` at ``t[i] / speed`` s after the start; closes the slot after the last frame."""
+
+    def __init__(
+        self, recording: Recording, slot: InputSlot, speed: float = 1.0, clock=time.monotonic
+    ) -> None:
+        if not speed > 0:
+            raise ValueError(f"speed: must be > 0, got {speed!r}")
+        self.recording = recording
+        self.slot = slot
+        self.speed = speed
+        self._clock = clock
+        self._stop = threading.Event()
+        self.played = 0
+        self._thread = threading.Thread(target=self._run, name="replay", daemon=True)
+
+    def start(self) -> ReplaySource:
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        try:
+            while not self.slot.connected.wait(timeout=0.1):
+                if self._stop.is_set():
+                    return
+            start = self._clock()
+            for i, t in enumerate(self.recording.t):
+                delay = start + t / self.speed - self._clock()
+                if delay > 0 and self._stop.wait(delay):
+                    return
+                self.slot.put(self.recording.sample(i))
+                self.played += 1
+        finally:
+            self.slot.close()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
