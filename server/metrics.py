@@ -23,6 +23,18 @@ class Metrics:
         self.tick_lag = Histogram(
             "pancake_tick_lag_seconds", "how late a session's physics tick ran (s)", registry=self.registry
         )
+        self.pose_apply = Histogram(
+            "pancake_pose_apply_seconds",
+            "from a pose's arrival in the server to its use as the hand's target (s)",
+            buckets=(0.001, 0.002, 0.005, 0.01, 0.017, 0.025, 0.05, 0.1, 0.25),
+            registry=self.registry,
+        )
+        self.session_rtf = Gauge(
+            "pancake_session_rtf",
+            "simulated over wall-clock time of a playing session (1: real time)",
+            ["session"],
+            registry=self.registry,
+        )
         self.messages = Counter(
             "pancake_ws_messages_total", "WebSocket messages", ["direction", "type"], registry=self.registry
         )

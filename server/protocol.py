@@ -42,6 +42,7 @@ class ErrorCode(enum.StrEnum):
     CONTROLLER_TAKEN = "controller_taken"  # another connection controls this session
     HELLO_FIRST = "hello_first"
     SESSION_ENDED = "session_ended"
+    OUT_OF_WORKSPACE = "out_of_workspace"  # a pose outside the workspace: applied clamped into it
 
 
 class DeviceKind(enum.StrEnum):
