@@ -15,13 +15,15 @@ from fastapi import FastAPI, Request, Response
 from fastapi.middleware.cors import CORSMiddleware
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 
-from server.api import episodes, leaderboard, models, pages
+from server.api import episodes, leaderboard, models, pages, session_ws, sessions
 from server.live_models import ModelRegistry
 from server.metrics import Metrics
+from server.sessions import SessionManager
 from server.settings import Settings
 from server.store import Store
 from server.store.model_catalog import ModelCatalog
 from server.training_jobs import TrainingJobs
+from server.viewer import proxy as viewer_proxy
 from sim.episode import software_version
 
 log = logging.getLogger(__name__)
@@ -40,9 +42,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         catalog = ModelCatalog(store)
         app.state.models = ModelRegistry(catalog, settings.data_dir / "model-cache", settings.models_path())
         app.state.training = TrainingJobs(settings.store_url(), catalog)
+        app.state.sessions = SessionManager(settings, store, app.state.metrics, app.state.models)
+        await app.state.sessions.start()
         try:
             yield
         finally:
+            await app.state.sessions.stop()
             app.state.training.shutdown()
             store.close()
 
@@ -83,4 +88,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(leaderboard.router)
     app.include_router(models.router)
     app.include_router(pages.router)
+    app.include_router(viewer_proxy.router)
+    app.include_router(sessions.router)
+    app.include_router(session_ws.router)
     return app
