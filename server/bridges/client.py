@@ -47,6 +47,8 @@ from server.protocol import (
 
 FATAL_CODES = frozenset({ErrorCode.NOT_AUTHORISED, ErrorCode.SESSION_ENDED, ErrorCode.UNSUPPORTED_VERSION})
 """Error codes after which reconnecting cannot help."""
+CLOSE_POLICY = 1008
+"""WebSocket close code of a refusal for good (wrong token, no such session); 1013 means retry later."""
 WRITE_LIMIT_BYTES = 4096
 """websockets' send buffer high-water mark: above it ``send`` waits, so at most a few poses queue."""
 
@@ -169,6 +171,7 @@ class ClientConfig:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
         if self.outcome_wait_s < 0:
             raise ValueError(f"outcome_wait_s: must be >= 0, got {self.outcome_wait_s!r}")
+        session_ws_url(self.server, self.session_id)  # a bad URL fails here, not at the first connect
 
     @property
     def ws_url(self) -> str:
@@ -298,7 +301,9 @@ class BridgeClient:
 
     async def _hello(self, ws: ClientConnection) -> None:
         hello = Hello(protocol_version=PROTOCOL_VERSION, device=self.config.device, token=self.config.token)
-        await ws.send(hello.model_dump_json())
+        with contextlib.suppress(ConnectionClosed):
+            # a server may refuse (an unknown session) before it reads hello: its error is still queued
+            await ws.send(hello.model_dump_json())
         try:
             raw = await asyncio.wait_for(ws.recv(), timeout=self.config.open_timeout_s)
             message = parse_server_message(raw)
@@ -325,7 +330,7 @@ class BridgeClient:
 
     def _refused_by_close(self, exc: ConnectionClosed) -> None:
         close = exc.rcvd
-        if close is not None and (close.code == 1008 or 4000 <= close.code < 5000):
+        if close is not None and (close.code == CLOSE_POLICY or 4000 <= close.code < 5000):
             raise SessionGone(
                 f"the server closed the connection to session {self.config.session_id} "
                 f"(code {close.code}: {close.reason or 'no reason given'}); create a new session "
@@ -333,10 +338,19 @@ class BridgeClient:
             ) from None
 
     def _server_error(self, error: Error) -> None:
+        """Print a server error; raise :class:`SessionGone` when reconnecting cannot help."""
         self._say(f"server error [{error.code.value}]: {error.message}")
+        if error.code is ErrorCode.CONTROLLER_TAKEN:
+            return  # the seat frees when the old connection times out: retry
         if error.code in FATAL_CODES or error.fatal:
+            hint = ""
+            if error.code is ErrorCode.SESSION_ENDED:
+                hint = (
+                    " (a restarted server has lost its live sessions); create a new session "
+                    "(POST /api/sessions) and start the bridge with its id and token"
+                )
             raise SessionGone(
-                f"session {self.config.session_id} refused: [{error.code.value}] {error.message}"
+                f"session {self.config.session_id} refused: [{error.code.value}] {error.message}{hint}"
             )
 
     async def _receive(self, ws: ClientConnection) -> None:

@@ -93,6 +93,8 @@ class LineSource(_Counter):
             for number, line in enumerate(self.stream, start=1):
                 if line.strip():
                     self.take(self.slot, line, f"line {number}")
+        except (OSError, ValueError) as exc:  # an unreadable stream ends the input, with the reason
+            print(f"bridge: reading the input failed ({exc}); stopping", file=self.err, flush=True)
         finally:
             self.slot.close()
 

@@ -169,9 +169,15 @@ class HydraReader:
     """Reads reports in a thread and writes the tracker's samples into ``slot``."""
 
     def __init__(
-        self, device: HidrawDevice, tracker: HydraTracker, slot: InputSlot, clock=time.monotonic
+        self,
+        device: HidrawDevice,
+        tracker: HydraTracker,
+        slot: InputSlot,
+        clock=time.monotonic,
+        resend_after_s: float = RESEND_MOTION_AFTER_S,
     ) -> None:
         self.device = device
+        self.resend_after_s = resend_after_s
         self.tracker = tracker
         self.slot = slot
         self._clock = clock
@@ -192,7 +198,7 @@ class HydraReader:
                 now = self._clock()
                 sample, reset = (None, False) if report is None else self.tracker.process(report, now)
                 if sample is None:
-                    if now - last_pose > RESEND_MOTION_AFTER_S:
+                    if now - last_pose > self.resend_after_s:
                         self.motion_resends += 1
                         log.warning("no motion reports from the Hydra yet; switching it to motion mode again")
                         self.device.send_feature(MOTION_MODE_REPORT)

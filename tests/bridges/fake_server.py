@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 from websockets.asyncio.server import ServerConnection, serve
 
-from server.protocol import Welcome, parse_client_message
+from server.protocol import Error, Welcome, parse_client_message
 
 Script = Callable[["FakeServer", ServerConnection, int], Awaitable[None]]
 
@@ -17,11 +17,12 @@ Script = Callable[["FakeServer", ServerConnection, int], Awaitable[None]]
 @dataclass
 class FakeServer:
     """Answers ``hello`` with ``welcome`` and records what each connection sent; ``script`` (per
-    connection, numbered from 0) decides what happens after the welcome. ``hello_answer`` (JSON
-    text) replaces the welcome when set."""
+    connection, numbered from 0) decides what happens after the welcome. ``refuse`` maps a
+    connection's number to the error it gets instead of a welcome and the close code that follows,
+    as the real server refuses."""
 
     script: Script | None = None
-    hello_answer: str | None = None
+    refuse: dict[int, tuple[Error, int]] = field(default_factory=dict)
     hellos: list = field(default_factory=list)
     messages: list[list] = field(default_factory=list)
     port: int = 0
@@ -29,24 +30,27 @@ class FakeServer:
     async def handler(self, ws: ServerConnection) -> None:
         index = len(self.messages)
         self.messages.append([])
-        hello = parse_client_message(await ws.recv())
-        self.hellos.append(hello)
-        if self.hello_answer is not None:
-            await ws.send(self.hello_answer)
-        else:
-            await ws.send(
-                Welcome(
-                    session_id="s1",
-                    episode_id=f"e{index}",
-                    role="controller",
-                    state_rate_hz=30,
-                    viewer_url="/v",
-                ).model_dump_json()
-            )
+        refusal = self.refuse.get(index)
+        if refusal is not None and refusal[1] == 1008:
+            await self._refuse(ws, *refusal)  # for good: as the server does, before reading hello
+            return
+        self.hellos.append(parse_client_message(await ws.recv()))
+        if refusal is not None:
+            await self._refuse(ws, *refusal)
+            return
+        welcome = Welcome(
+            session_id="s1", episode_id=f"e{index}", role="controller", state_rate_hz=30, viewer_url="/v"
+        )
+        await ws.send(welcome.model_dump_json())
         if self.script is not None:
             await self.script(self, ws, index)
             return
         await self.record(ws, index)
+
+    @staticmethod
+    async def _refuse(ws: ServerConnection, error: Error, close_code: int) -> None:
+        await ws.send(error.model_dump_json())
+        await ws.close(close_code, error.code.value)
 
     async def record(
         self, ws: ServerConnection, index: int, limit: int | None = None, delay: float = 0.0

@@ -121,12 +121,36 @@ def test_reconnects_with_the_same_token_and_resends_the_latest_pose():
     assert "lost or refused" in out and "resumed session s1, episode e1" in out
 
 
-def test_a_fatal_error_stops_with_the_servers_reason():
-    server = FakeServer(
-        hello_answer=Error(code=ErrorCode.NOT_AUTHORISED, message="wrong token", fatal=True).model_dump_json()
-    )
+def test_a_wrong_token_stops_with_the_servers_reason():
+    wrong = Error(code=ErrorCode.NOT_AUTHORISED, message="wrong token for this session", fatal=True)
+    server = FakeServer(refuse={0: (wrong, 1008)})
     with pytest.raises(SessionGone, match=r"not_authorised\] wrong token"):
         play(server, lambda slot: None, timeout=10.0)
+    assert len(server.messages) == 1  # not retried
+
+
+def test_a_lost_session_says_to_create_a_new_one():
+    lost = Error(code=ErrorCode.SESSION_ENDED, message="no live session 's1'", fatal=True)
+    server = FakeServer(refuse={0: (lost, 1008)})
+    with pytest.raises(SessionGone, match=r"session_ended.*restarted server has lost.*POST /api/sessions"):
+        play(server, lambda slot: None, timeout=10.0)
+
+
+def test_a_taken_seat_is_retried_until_it_frees():
+    taken = Error(
+        code=ErrorCode.CONTROLLER_TAKEN, message="another connection controls this session", fatal=True
+    )
+    server = FakeServer(refuse={0: (taken, 1013), 1: (taken, 1013)})
+
+    def feed(slot):
+        slot.connected.wait(10.0)
+        slot.put(sample(0.2))
+        slot.close()
+
+    stats, out = play(server, feed)
+    assert len(server.hellos) == 3 and stats.connections == 1
+    assert poses(server.messages[2])[-1].position[0] == pytest.approx(0.2)
+    assert out.count("server error [controller_taken]") == 2
 
 
 def test_a_session_the_server_does_not_know_is_reported_not_retried():

@@ -1,0 +1,102 @@
+"""Replay sources: recordings from the store or an exported Parquet bundle, played in time order."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+from factories import make_events, make_frames, make_meta
+
+from server.bridges.client import InputSlot
+from server.bridges.errors import BridgeError
+from server.bridges.replay import Recording, ReplaySource, load_recording
+from server.export import export_parquet
+from server.store import Store, StoredEpisode
+from sim.episode import EpisodeStatus, PhaseResult, frames_to_table
+
+
+class RecordingSlot(InputSlot):
+    """An input slot that also keeps every sample put into it."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.all = []
+
+    def put(self, sample) -> None:
+        self.all.append(sample)
+        super().put(sample)
+
+
+@pytest.fixture
+def stored(tmp_path):
+    url = f"sqlite:///{tmp_path / 'store.sqlite3'}"
+    store = Store.open(url)
+    episodes = []
+    for _ in range(2):
+        frames = make_frames(90)
+        meta = make_meta(status=EpisodeStatus.COMPLETE, results=(PhaseResult("flip", "ok"),))
+        episodes.append(StoredEpisode(meta, frames_to_table(frames), make_events(len(frames))))
+    store.save_episodes(episodes)
+    yield url, store, episodes
+    store.close()
+
+
+def test_a_stored_episode_replays_its_commanded_targets(stored):
+    url, _, episodes = stored
+    rec = load_recording(episodes[0].meta.episode_id, url)
+    frames = make_frames(90)
+    assert rec.meta.episode_id == episodes[0].meta.episode_id and len(rec.t) == 90
+    np.testing.assert_allclose(rec.positions, [f.target_pos for f in frames])
+    np.testing.assert_allclose(rec.quaternions, [f.target_quat for f in frames])
+    np.testing.assert_allclose(rec.grip, [f.grip for f in frames])
+    assert rec.sample(5).fingers is None  # recorded fingers are measured, not commanded
+    assert rec.duration == pytest.approx(89 / 60)
+
+
+def test_an_exported_bundle_replays_one_episode_by_id(stored, tmp_path):
+    url, store, episodes = stored
+    path = tmp_path / "two.parquet"
+    export_parquet(store, [e.meta.episode_id for e in episodes], path)
+    with pytest.raises(BridgeError, match="holds 2 episodes; pick one with --episode-id"):
+        load_recording(str(path), url)
+    second = episodes[1].meta.episode_id
+    assert load_recording(str(path), url, episode_id=second).meta.episode_id == second
+    with pytest.raises(BridgeError, match="holds no episode nope"):
+        load_recording(str(path), url, episode_id="nope")
+
+
+def test_missing_or_bad_recordings_are_clear_errors(stored, tmp_path):
+    url, _, _ = stored
+    with pytest.raises(BridgeError, match=r"no episode 'nope' in the store.*pancake episodes list"):
+        load_recording("nope", url)
+    bad = tmp_path / "bad.parquet"
+    bad.write_text("not parquet")
+    with pytest.raises(BridgeError, match="not a readable Parquet file"):
+        load_recording(str(bad), url)
+
+
+def test_replay_waits_for_the_connection_then_plays_every_frame_in_order(stored):
+    url, _, episodes = stored
+    rec = load_recording(episodes[0].meta.episode_id, url)
+    slot = RecordingSlot()
+    source = ReplaySource(rec, slot, speed=50.0).start()
+    try:
+        assert not threading.Event().wait(0.2) and slot.all == []  # nothing before the welcome
+        slot.connected.set()
+        for _ in range(500):
+            if slot.closed:
+                break
+            threading.Event().wait(0.01)
+    finally:
+        source.stop()
+    assert slot.closed and source.played == 90
+    np.testing.assert_allclose([s.position for s in slot.all], rec.positions)
+    with pytest.raises(ValueError, match="speed"):
+        ReplaySource(rec, InputSlot(), speed=0.0)
+
+
+def test_an_episode_without_frames_cannot_replay():
+    meta = make_meta(status=EpisodeStatus.ABORTED)
+    with pytest.raises(BridgeError, match="no frames"):
+        Recording.from_episode(StoredEpisode(meta, frames_to_table([]), []))
