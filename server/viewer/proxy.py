@@ -8,7 +8,8 @@ names another (``SearchParamsUtils.ts``): so the page at ``/viewer/{id}/`` conne
 ``/viewer/{id}`` on the same host, port and scheme, whatever name the deployment is reached by.
 
 ``WS /viewer/{session_id}`` proxies to the session's viser server on 127.0.0.1 (the port from
-``app.state.sessions.viewer_port(session_id)``): binary and text frames both ways, the subprotocol
+``app.state.sessions.viewer_port(session_id)``; an unknown session is closed 1008, one whose viewer
+is not up yet 1013): binary and text frames both ways, the subprotocol
 (viser checks its version there) and close codes passed on. Back-pressure: each direction moves one
 message at a time and awaits its send, and the upstream client buffers at most ``UPSTREAM_QUEUE``
 frames, so a slow browser slows the viser server's sends instead of filling memory here.
@@ -27,6 +28,7 @@ import logging
 import re
 import time
 from pathlib import Path
+from typing import Protocol
 from urllib.parse import quote
 
 import msgpack
@@ -71,11 +73,27 @@ CLIENT_BUILD = _client_build()
 router = APIRouter(tags=["viewer"])
 
 
-def _viewer_port(app, session_id: str) -> int | None:
-    sessions = getattr(app.state, "sessions", None)
-    if sessions is None:
-        return None
-    return sessions.viewer_port(session_id)
+class SessionDirectory(Protocol):
+    """What the proxy asks of ``app.state.sessions`` (the session manager)."""
+
+    def get(self, session_id: str) -> object | None:
+        """The live session ``session_id``, or None."""
+
+    def viewer_port(self, session_id: str) -> int | None:
+        """The loopback port of the session's viewer (None: unknown session or no viewer yet)."""
+
+
+def _lookup(app, session_id: str) -> tuple[bool, int | None]:
+    """(whether the session exists, its viewer's port or None while it has none)."""
+    sessions: SessionDirectory | None = getattr(app.state, "sessions", None)
+    if sessions is None or sessions.get(session_id) is None:
+        return False, None
+    return True, sessions.viewer_port(session_id)
+
+
+def _viewers_enabled(app) -> bool:
+    settings = getattr(app.state, "settings", None)
+    return getattr(settings, "viewer_enabled", True)
 
 
 def client_file(path: str) -> Path | None:
@@ -106,11 +124,14 @@ def viewer_page_redirect(session_id: str, request: Request) -> RedirectResponse:
     responses={404: {"description": "No such session, or no such file of the viewer"}},
 )
 def viewer_page(session_id: str, path: str, request: Request) -> FileResponse:
-    """The live 3D viewer of session ``session_id`` (viser's web client; ``path`` '' is the page)."""
-    if _viewer_port(request.app, session_id) is None:
-        raise HTTPException(
-            404, f"no session {session_id!r} with a viewer; create one with POST /api/sessions"
-        )
+    """The live 3D viewer of session ``session_id`` (viser's web client; ``path`` '' is the page).
+
+    A session whose viewer is still starting gets the page at once: the client retries its WebSocket."""
+    exists, port = _lookup(request.app, session_id)
+    if not exists:
+        raise HTTPException(404, f"no session {session_id!r}; create one with POST /api/sessions")
+    if port is None and not _viewers_enabled(request.app):
+        raise HTTPException(404, "this server runs without viewers (PANCAKE_VIEWER_ENABLED is off)")
     file = client_file(path)
     if file is None:
         raise HTTPException(404, f"the viewer has no file {path!r}")
@@ -120,10 +141,13 @@ def viewer_page(session_id: str, path: str, request: Request) -> FileResponse:
 @router.websocket("/viewer/{session_id}")
 async def viewer_socket(websocket: WebSocket, session_id: str) -> None:
     """viser's WebSocket for session ``session_id``, proxied to its viewer on 127.0.0.1."""
-    port = _viewer_port(websocket.app, session_id)
+    exists, port = _lookup(websocket.app, session_id)
     if port is None:
         await websocket.accept()
-        await websocket.close(1008, "unknown session")
+        if exists:
+            await websocket.close(1013, "the viewer is starting; try again")
+        else:
+            await websocket.close(1008, "unknown session")
         return
     offered = [p for p in websocket.scope.get("subprotocols", []) if _TOKEN.fullmatch(p)]
     try:

@@ -24,10 +24,14 @@ from sim.kitchen import Command
 
 
 class Sessions:
-    """The one thing the proxy asks of the app's session manager: a session's viewer port."""
+    """What the proxy asks of the app's session manager (server.viewer.proxy.SessionDirectory)."""
 
     def __init__(self):
         self.ports: dict[str, int] = {}
+        self.starting: set[str] = set()  # sessions whose viewer has no port yet
+
+    def get(self, session_id: str) -> object | None:
+        return session_id if session_id in self.ports or session_id in self.starting else None
 
     def viewer_port(self, session_id: str) -> int | None:
         return self.ports.get(session_id)
@@ -291,3 +295,35 @@ def test_a_browser_that_does_not_read_holds_the_viewer_back(app_server):
     held, received = asyncio.run(run())
     assert held < frames, held
     assert received == list(range(frames))
+
+
+def test_a_session_whose_viewer_is_starting_gets_the_page_and_a_try_again(app_server):
+    base, sessions = app_server
+    sessions.starting.add("early")
+
+    async def run():
+        async with websockets.connect(f"ws://{base}/viewer/early") as ws:
+            with pytest.raises(websockets.exceptions.ConnectionClosed):
+                await ws.recv()
+            return ws.close_code
+
+    try:
+        assert httpx.get(f"http://{base}/viewer/early/").status_code == 200
+        assert asyncio.run(run()) == 1013
+    finally:
+        sessions.starting.discard("early")
+
+
+def test_a_server_without_viewers_says_so_instead_of_serving_a_page_that_never_connects():
+    from types import SimpleNamespace
+
+    from fastapi.testclient import TestClient
+
+    app = FastAPI()
+    app.include_router(proxy.router)
+    app.state.sessions = Sessions()
+    app.state.sessions.starting.add("s")
+    app.state.settings = SimpleNamespace(viewer_enabled=False)
+    with TestClient(app) as client:
+        response = client.get("/viewer/s/")
+    assert response.status_code == 404 and "PANCAKE_VIEWER_ENABLED" in response.json()["detail"]
