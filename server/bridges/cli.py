@@ -13,6 +13,7 @@ import contextlib
 import signal
 import sys
 import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -23,13 +24,13 @@ from server.bridges.generic import LineSource, UdpSource, parse_host_port
 from server.bridges.glove import GloveReceiver, parse_glove_url
 from server.bridges.hydra import (
     HydraOptions,
-    HydraReader,
     HydraTracker,
     capture_calibration,
     motion_mode,
     open_hydra,
+    stream_hydra,
 )
-from server.bridges.replay import Recording, ReplaySource, load_recording
+from server.bridges.replay import Recording, ReplaySource, SessionClock, load_recording
 from server.protocol import DeviceKind
 from server.settings import Settings
 from sim.episode import overall_outcome
@@ -104,14 +105,7 @@ def run_hydra(args: argparse.Namespace) -> int:
                 )
                 calibration = None
             tracker = HydraTracker(calibration, options, fingers=glove.latest if glove else None)
-            slot = InputSlot()
-            reader = HydraReader(device, tracker, slot).start()
-            try:
-                stats = run_bridge(config, slot)
-            finally:
-                reader.stop()
-            if reader.error is not None:
-                raise reader.error
+            stats = stream_hydra(device, tracker, config)
             seq = tracker.stats.sequence
             print(_summary(stats), file=sys.stderr)
             print(
@@ -169,9 +163,11 @@ def run_replay(args: argparse.Namespace) -> int:
     )
     config = _client_config(args, DeviceKind.REPLAY, outcome_wait_s=args.outcome_wait)
     slot = InputSlot()
-    source = ReplaySource(recording, slot, speed=args.speed).start()
+    session_clock = SessionClock()
+    clock = session_clock if args.pace == "session" else time.monotonic
+    source = ReplaySource(recording, slot, speed=args.speed, clock=clock).start()
     try:
-        stats = run_bridge(config, slot)
+        stats = run_bridge(config, slot, on_message=session_clock.on_message)
     finally:
         source.stop()
     print(_summary(stats), file=sys.stderr)
@@ -257,6 +253,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     replay.add_argument("--episode-id", help="which episode of a multi-episode .parquet file")
     replay.add_argument("--store", help="store URL (default: the settings' store)")
     replay.add_argument("--speed", type=float, default=1.0, help="playback speed factor (default: 1)")
+    replay.add_argument(
+        "--pace",
+        choices=("session", "wall"),
+        default="session",
+        help="play by the session's simulated clock (from its states; default) or the wall clock",
+    )
     replay.add_argument(
         "--outcome-wait",
         type=float,

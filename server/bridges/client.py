@@ -449,11 +449,13 @@ def run_bridge(
     slot: InputSlot,
     out: TextIO | None = None,
     on_message: Callable[[object], None] | None = None,
+    stop_when: threading.Event | None = None,
 ) -> ClientStats:
     """Run a :class:`BridgeClient` to its end on a fresh event loop (blocking).
 
     In the main thread, SIGINT (Ctrl-C) and SIGTERM stop it cleanly: the client closes the
     connection and returns, so the caller's ``finally`` blocks (restoring a device) still run.
+    ``stop_when`` set from any thread stops it the same way.
     """
 
     async def main() -> ClientStats:
@@ -463,9 +465,18 @@ def run_bridge(
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
                 previous[sig] = signal.signal(sig, lambda *_: loop.call_soon_threadsafe(stop.set))
+
+        async def watch() -> None:
+            while stop_when is not None and not stop_when.is_set():
+                await asyncio.sleep(0.05)
+            stop.set()
+
+        watcher = asyncio.create_task(watch()) if stop_when is not None else None
         try:
             return await BridgeClient(config, slot, out, on_message).run(stop)
         finally:
+            if watcher is not None:
+                watcher.cancel()
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
 

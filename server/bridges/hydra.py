@@ -20,11 +20,12 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 
 from server.bridges.calibration import Calibration
-from server.bridges.client import InputSlot, PoseSample
+from server.bridges.client import ClientConfig, ClientStats, InputSlot, PoseSample, run_bridge
 from server.bridges.errors import BridgeError
 from server.bridges.filters import OneEuroConfig, OneEuroFilter, OneEuroQuaternionFilter
 from server.bridges.hid import HidrawDevice, Ioctl, find_hidraw
@@ -216,6 +217,27 @@ class HydraReader:
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(timeout=2.0)
+
+
+def stream_hydra(
+    device: HidrawDevice,
+    tracker: HydraTracker,
+    config: ClientConfig,
+    out: TextIO | None = None,
+    on_message: Callable[[object], None] | None = None,
+    stop_when: threading.Event | None = None,
+) -> ClientStats:
+    """Stream ``device`` (already in motion mode) into the session until Ctrl-C, ``stop_when`` or a
+    device error (raised here, after the client has closed)."""
+    slot = InputSlot()
+    reader = HydraReader(device, tracker, slot).start()
+    try:
+        stats = run_bridge(config, slot, out=out, on_message=on_message, stop_when=stop_when)
+    finally:
+        reader.stop()
+    if reader.error is not None:
+        raise reader.error
+    return stats
 
 
 def capture_calibration(

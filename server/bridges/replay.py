@@ -3,7 +3,7 @@
 The recording is the frame table of a stored episode (by id, from the store) or of an exported
 Parquet bundle (``pancake episodes export``): each frame's commanded target (``target_pos``,
 ``target_quat``) and ``grip``, played at the frame's time ``t`` (60 Hz) after the bridge has
-connected. The recorded finger closures are the hand's measured state, not commands, so they are
+connected, by the session's own simulated clock (:class:`SessionClock`) or the wall clock. The recorded finger closures are the hand's measured state, not commands, so they are
 not sent (the grip drives the fingers as it did when recorded). Played into a session of the same
 phase and seed, the physics judges the episode again: for demos, load tests and bug reports.
 """
@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,8 +21,12 @@ import numpy as np
 from server.bridges.client import InputSlot, PoseSample
 from server.bridges.errors import BridgeError
 from server.export import ExportFormatError, read_parquet_export
+from server.protocol import State
 from server.store import EpisodeNotFoundError, Store, StoredEpisode
 from sim.episode import EpisodeMeta, frame_arrays
+
+POLL_S = 0.002
+"""s between looks at the clock while a frame waits for its time (well under a 60 Hz frame)."""
 
 
 @dataclass(frozen=True)
@@ -92,12 +97,46 @@ def load_recording(episode: str, store_url: str, episode_id: str | None = None) 
         store.close()
 
 
+class SessionClock:
+    """The session's simulated time (s) as its ``state`` messages tell it.
+
+    Between two states the estimate runs on with the wall clock, but never more than ``max_lead_s``
+    past the last state's ``t``: a session that runs slower than real time (a loaded machine) slows
+    the replay with it, so no recorded command is skipped. None until the first state arrives.
+    """
+
+    def __init__(self, max_lead_s: float = 1.0 / 30.0, clock=time.monotonic) -> None:
+        self.max_lead_s = max_lead_s
+        self._clock = clock
+        self._lock = threading.Lock()
+        self._t: float | None = None
+        self._at = 0.0
+
+    def on_message(self, message: object) -> None:
+        """Take a server message (others than ``state`` are ignored)."""
+        if isinstance(message, State):
+            with self._lock:
+                self._t, self._at = message.t, self._clock()
+
+    def __call__(self) -> float | None:
+        with self._lock:
+            if self._t is None:
+                return None
+            return self._t + min(self._clock() - self._at, self.max_lead_s)
+
+
 class ReplaySource:
-    """Plays a :class:`Recording` into ``slot`` in a thread: waits for the connection, then puts
-    frame ``i`` at ``t[i] / speed`` s after the start; closes the slot after the last frame."""
+    """Plays a :class:`Recording` into ``slot`` in a thread: after the connection, frame ``i`` goes
+    out when ``clock`` has advanced ``t[i] / speed`` s from its value at the start; the slot closes
+    after the last frame. ``clock`` is the wall clock by default, or a :class:`SessionClock`
+    (a clock that returns None is waited for)."""
 
     def __init__(
-        self, recording: Recording, slot: InputSlot, speed: float = 1.0, clock=time.monotonic
+        self,
+        recording: Recording,
+        slot: InputSlot,
+        speed: float = 1.0,
+        clock: Callable[[], float | None] = time.monotonic,
     ) -> None:
         if not speed > 0:
             raise ValueError(f"speed: must be > 0, got {speed!r}")
@@ -113,15 +152,26 @@ class ReplaySource:
         self._thread.start()
         return self
 
+    def _wait_until(self, deadline: float | None) -> bool:
+        """Wait until the clock reaches ``deadline`` (None: until it runs at all); False if stopped."""
+        while True:
+            now = self._clock()
+            if now is not None and (deadline is None or now >= deadline):
+                return True
+            wait = POLL_S if now is None or deadline is None else min(POLL_S, deadline - now)
+            if self._stop.wait(wait):
+                return False
+
     def _run(self) -> None:
         try:
             while not self.slot.connected.wait(timeout=0.1):
                 if self._stop.is_set():
                     return
+            if not self._wait_until(None):
+                return
             start = self._clock()
             for i, t in enumerate(self.recording.t):
-                delay = start + t / self.speed - self._clock()
-                if delay > 0 and self._stop.wait(delay):
+                if not self._wait_until(start + t / self.speed):
                     return
                 self.slot.put(self.recording.sample(i))
                 self.played += 1

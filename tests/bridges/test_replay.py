@@ -10,8 +10,9 @@ from factories import make_events, make_frames, make_meta
 
 from server.bridges.client import InputSlot
 from server.bridges.errors import BridgeError
-from server.bridges.replay import Recording, ReplaySource, load_recording
+from server.bridges.replay import Recording, ReplaySource, SessionClock, load_recording
 from server.export import export_parquet
+from server.protocol import BodyPose, State
 from server.store import Store, StoredEpisode
 from sim.episode import EpisodeStatus, PhaseResult, frames_to_table
 
@@ -100,3 +101,64 @@ def test_an_episode_without_frames_cannot_replay():
     meta = make_meta(status=EpisodeStatus.ABORTED)
     with pytest.raises(BridgeError, match="no frames"):
         Recording.from_episode(StoredEpisode(meta, frames_to_table([]), []))
+
+
+def state(t: float) -> State:
+    pose = BodyPose(position=(0.0, 0.0, 0.0), quaternion=(1.0, 0.0, 0.0, 0.0))
+    return State(
+        t=t,
+        frame_index=0,
+        phase="flip",
+        hand=pose,
+        grip=0.0,
+        held="none",
+        cup=pose,
+        spatula=pose,
+        pancake=None,
+        fluid={},
+    )
+
+
+def test_session_clock_follows_the_states_and_never_runs_far_ahead():
+    wall = [10.0]
+    clock = SessionClock(max_lead_s=0.05, clock=lambda: wall[0])
+    assert clock() is None
+    clock.on_message(state(3.0))
+    clock.on_message("not a state")
+    wall[0] += 0.02
+    assert clock() == pytest.approx(3.02)
+    wall[0] += 1.0  # the session stalled: no state for a second
+    assert clock() == pytest.approx(3.05)
+    clock.on_message(state(3.1))
+    assert clock() == pytest.approx(3.1)
+
+
+def test_replay_by_a_session_clock_waits_for_it(stored):
+    url, _, episodes = stored
+    rec = load_recording(episodes[0].meta.episode_id, url)
+    session_t = [None]
+    slot = RecordingSlot()
+    slot.connected.set()
+    source = ReplaySource(rec, slot, clock=lambda: session_t[0]).start()
+    try:
+        assert not threading.Event().wait(0.1) and slot.all == []  # no state yet
+        session_t[0] = 5.0  # the start: frame 0 goes out
+        for _ in range(500):
+            if slot.all:
+                break
+            threading.Event().wait(0.01)
+        session_t[0] = 5.5  # frames up to t = 0.5 s, i.e. 31 of them
+        for _ in range(500):
+            if len(slot.all) >= 31:
+                break
+            threading.Event().wait(0.01)
+        threading.Event().wait(0.1)
+        assert len(slot.all) == 31 and not slot.closed  # the session has not got further
+        session_t[0] = 100.0
+        for _ in range(500):
+            if slot.closed:
+                break
+            threading.Event().wait(0.01)
+    finally:
+        source.stop()
+    assert source.played == 90
