@@ -36,12 +36,23 @@ def store_url(request, tmp_path) -> Iterator[str]:
     if request.param == "sqlite":
         yield f"sqlite:///{tmp_path / 'store.sqlite3'}"
         return
+    yield from _postgres_database(_postgres_admin_url())
+
+
+def _postgres_admin_url() -> str:
+    """The PostgreSQL admin URL of the ``postgres`` tests: they fail in CI without it, else skip."""
     admin_url = os.environ.get(POSTGRES_URL_ENV)
     if not admin_url:
         if os.environ.get("CI"):
             pytest.fail(f"{POSTGRES_URL_ENV} is not set; .ci/run must start PostgreSQL and set it")
         pytest.skip(f"set {POSTGRES_URL_ENV} to run the PostgreSQL variant")
-    yield from _postgres_database(admin_url)
+    return admin_url
+
+
+@pytest.fixture
+def postgres_url() -> Iterator[str]:
+    """The URL of a fresh, empty PostgreSQL database (for tests marked ``postgres``)."""
+    yield from _postgres_database(_postgres_admin_url())
 
 
 @pytest.fixture
