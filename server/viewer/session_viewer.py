@@ -2,8 +2,10 @@
 
 :class:`SessionViewer` runs a ``viser.ViserServer`` (in the session's worker process, bound to
 127.0.0.1 by default) and mirrors a :class:`sim.kitchen.Kitchen` into it. Every pybullet link with a
-collision shape is one mesh node named ``/kitchen/<body>/<link>`` (``/kitchen/<body>`` for a body of
-one link), posed at the link's inertial frame in the world (m, wxyz); batter particles are the point
+collision shape is one mesh node posed at the link's inertial frame (m, wxyz): ``/kitchen/<body>``
+for a body of one link; else ``/kitchen/<body>/<base>`` in the world and its other links as its
+children, ``/kitchen/<body>/<base>/<link>``, posed relative to it (viser composes them, so the world
+poses are the kitchen's, and a body moving as a whole sends one pose); batter particles are the point
 cloud ``/batter``; the hand's path is ``/trajectory/chunk_<i>`` (see :mod:`server.viewer.trajectory`);
 alerts are red spheres ``/alerts/<i>`` with a child label; event labels are ``/events/<i>``.
 
@@ -24,21 +26,22 @@ from dataclasses import dataclass, field
 import numpy as np
 import viser
 
-from server.viewer.geometry import body_meshes, link_poses
+from server.viewer.geometry import body_meshes, link_poses, quat_multiply
 from server.viewer.trajectory import Trajectory
 from sim.episode import HeldObject
 from sim.kitchen import Kitchen, KitchenState
+from sim.transforms import conjugate, matrix
 
 log = logging.getLogger(__name__)
 
 RGB = tuple[int, int, int]
 
-ROLE_RGB: dict[str, RGB] = {
+NODE_RGB: dict[str, RGB] = {
     "cup": (232, 232, 238),
-    "spatula/blade": (176, 182, 192),
-    "spatula/handle": (84, 58, 40),
+    "blade": (176, 182, 192),
+    "handle": (84, 58, 40),
 }
-"""Colours of bodies pybullet holds no visual colour for (it draws them white)."""
+"""Colours of nodes (by the last part of their name) pybullet holds no visual colour for."""
 FIXTURE_RGB: RGB = (150, 150, 150)
 """Colour of any other body without a visual colour (the spatula's stand)."""
 BATTER_RGB: RGB = (236, 205, 130)
@@ -51,9 +54,10 @@ PATH_RGB: dict[HeldObject, RGB] = {
 ALERT_RGB: RGB = (220, 30, 30)
 ALERT_RADIUS = 0.01
 """m, radius of an alert marker."""
-POSITION_EPS = 1e-5
-"""m; a link that moved less than this since its last sent pose is not resent."""
-ANGLE_EPS = 1e-4
+POSITION_EPS = 1e-4
+"""m; a link that moved less than this since its last sent pose is not resent (a finger flexing a
+hair under the palm's acceleration, a cup settling on the counter)."""
+ANGLE_EPS = 1e-3
 """rad; likewise for its orientation."""
 MAX_LABELS = 200
 """Alert markers and event labels each kept at most (the oldest go first)."""
@@ -69,6 +73,7 @@ class _BodyNodes:
     links: list[int]
     handles: list[viser.MeshHandle]
     grids: list[viser.GridHandle]
+    parented: bool
     position: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
     wxyz: np.ndarray = field(default_factory=lambda: np.empty((0, 4)))
 
@@ -300,7 +305,7 @@ class SessionViewer:
 
     def _remove_body(self, body: int) -> None:
         nodes = self._bodies.pop(body)
-        for handle in [*nodes.handles, *nodes.grids]:
+        for handle in [*reversed(nodes.handles), *nodes.grids]:  # children before the base they hang on
             handle.remove()
 
     def _sync_bodies(self, kitchen: Kitchen) -> None:
@@ -333,19 +338,47 @@ class SessionViewer:
             )
         static = client.getNumJoints(body) == 0 and client.getDynamicsInfo(body, -1)[0] == 0.0
         links = [m.link for m in meshes]
-        position, wxyz = link_poses(client, body, links)
-        handles = []
-        for mesh, p, q in zip(meshes, position, wxyz, strict=True):
-            name = f"/kitchen/{role}"
-            if len(meshes) > 1:
-                name += "/" + self._link_name(client, role, body, mesh.link)
-            rgb = mesh.rgb or ROLE_RGB.get(name.removeprefix("/kitchen/"), FIXTURE_RGB)
-            handles.append(
+        # Links hang under the base's node, posed relative to it: when a body moves as a whole (the
+        # hand with its fingers still) only the base's pose changes and is sent.
+        parented = len(links) > 1 and links[0] == -1
+        nodes = _BodyNodes(body, static, links, [], grids, parented)
+        position, wxyz = self._node_poses(nodes, *link_poses(client, body, links))
+        names = self._node_names(client, role, body, links, parented)
+        for mesh, name, p, q in zip(meshes, names, position, wxyz, strict=True):
+            rgb = mesh.rgb or NODE_RGB.get(name.rsplit("/", 1)[1], FIXTURE_RGB)
+            nodes.handles.append(
                 self._server.scene.add_mesh_simple(
                     name, mesh.vertices, mesh.faces, color=rgb, flat_shading=True, position=p, wxyz=q
                 )
             )
-        self._bodies[body] = _BodyNodes(body, static, links, handles, grids, position, wxyz)
+        nodes.position, nodes.wxyz = position, wxyz
+        self._bodies[body] = nodes
+
+    @staticmethod
+    def _node_poses(
+        nodes: _BodyNodes, position: np.ndarray, wxyz: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The poses viser takes for the links of ``nodes`` from their world poses (L, 3) m and (L, 4)
+        wxyz: the base's in the world, its children's relative to it."""
+        if not nodes.parented:
+            return position, wxyz
+        position, wxyz = position.copy(), wxyz.copy()
+        p0, q0 = position[0].copy(), wxyz[0].copy()
+        position[1:] = (position[1:] - p0) @ matrix(q0)  # rows: R0^T (p - p0)
+        wxyz[1:] = quat_multiply(conjugate(q0), wxyz[1:])
+        return position, wxyz
+
+    @classmethod
+    def _node_names(cls, client, role: str, body: int, links: list[int], parented: bool) -> list[str]:
+        """``/kitchen/<role>`` for a body of one link, else ``/kitchen/<role>/<link>`` for each link,
+        the base's children under the base's name when ``parented``."""
+        base = f"/kitchen/{role}"
+        if len(links) == 1:
+            return [base]
+        names = [f"{base}/{cls._link_name(client, role, body, link)}" for link in links]
+        if parented:
+            names[1:] = [f"{names[0]}/{name.rsplit('/', 1)[1]}" for name in names[1:]]
+        return names
 
     @staticmethod
     def _link_name(client, role: str, body: int, link: int) -> str:
@@ -357,7 +390,7 @@ class SessionViewer:
 
     def _send_poses(self, nodes: _BodyNodes) -> None:
         """Assign the poses of the links of ``nodes`` that moved more than the tolerances."""
-        position, wxyz = link_poses(self._client, nodes.body, nodes.links)
+        position, wxyz = self._node_poses(nodes, *link_poses(self._client, nodes.body, nodes.links))
         moved = np.linalg.norm(position - nodes.position, axis=1) > POSITION_EPS
         dot = np.abs(np.einsum("ij,ij->i", wxyz, nodes.wxyz))
         turned = 2.0 * np.arccos(np.clip(dot, 0.0, 1.0)) > ANGLE_EPS

@@ -4,6 +4,7 @@ a WebSocket on the viewer's port, viser's frames decoded (zstd + msgpack)."""
 from __future__ import annotations
 
 import asyncio
+import collections
 import itertools
 import math
 import urllib.request
@@ -14,10 +15,12 @@ import websockets
 from viser_wire import SUBPROTOCOL, named, receive_until, replayed
 
 from server.viewer import SessionViewer
-from server.viewer.session_viewer import ALERT_RGB
+from server.viewer.geometry import link_poses
+from server.viewer.session_viewer import ALERT_RGB, POSITION_EPS
 from sim.config import default_config
 from sim.kitchen import Command, Kitchen
 from sim.pancake import Pancake, PancakeShape
+from sim.transforms import matrix, multiply
 
 FLIP_NODES = {
     "/kitchen/counter",
@@ -25,9 +28,13 @@ FLIP_NODES = {
     "/kitchen/cup",
     "/kitchen/pancake",
     "/kitchen/spatula/blade",
-    "/kitchen/spatula/handle",
+    "/kitchen/spatula/blade/handle",
     "/kitchen/hand/palm",
-    *(f"/kitchen/hand/{finger}_{i}" for finger in ("index", "middle", "ring", "thumb") for i in range(3)),
+    *(
+        f"/kitchen/hand/palm/{finger}_{i}"
+        for finger in ("index", "middle", "ring", "thumb")
+        for i in range(3)
+    ),
 }
 
 
@@ -78,7 +85,7 @@ def test_viewer_serves_viser_on_its_real_port_with_every_body(viewer):
 def test_update_sends_the_moved_hand_where_the_kitchen_has_it_and_not_the_static_bodies(kitchen, viewer):
     async def run():
         async with connect(viewer.port) as ws:
-            await receive_until(ws, replayed)
+            replay = await receive_until(ws, replayed)
             state = move_hand(kitchen, viewer, [(0.0, 0.0, 0.01 * i) for i in range(1, 6)])[-1]
             palm = "/kitchen/hand/palm"
             messages = await receive_until(
@@ -87,13 +94,27 @@ def test_update_sends_the_moved_hand_where_the_kitchen_has_it_and_not_the_static
                     np.allclose(x["position"], state.hand_pos) for x in named(m, "SetPositionMessage", palm)
                 ),
             )
-            return state, messages + await flush(ws, viewer)
+            return state, replay, messages + await flush(ws, viewer)
 
-    state, messages = asyncio.run(run())
-    wxyz = named(messages, "SetOrientationMessage", "/kitchen/hand/palm")[-1]["wxyz"]
-    assert abs(float(np.dot(wxyz, state.hand_quat))) == pytest.approx(1.0, abs=1e-9)
+    state, replay, messages = asyncio.run(run())
+    # node -> its pose as last sent, relative to its parent node (viser leaves out the identity)
+    pose = collections.defaultdict(lambda: {"position": np.zeros(3), "wxyz": np.array([1.0, 0.0, 0.0, 0.0])})
+    for m in replay + messages:
+        if m["type"] in ("SetPositionMessage", "SetOrientationMessage"):
+            key = "position" if "position" in m else "wxyz"
+            pose[m["name"]][key] = np.array(m[key])
+    palm = pose["/kitchen/hand/palm"]
+    assert np.allclose(palm["position"], state.hand_pos)
+    assert abs(float(np.dot(palm["wxyz"], state.hand_quat))) == pytest.approx(1.0, abs=1e-9)
+    # A finger hangs under the palm: composed with the palm's pose it lies where pybullet has it.
+    finger = pose["/kitchen/hand/palm/index_0"]
+    world = palm["position"] + matrix(palm["wxyz"]) @ finger["position"]
+    link_pos, link_wxyz = link_poses(kitchen.client, kitchen.hand.body, [0])
+    assert np.allclose(world, link_pos[0], atol=2 * POSITION_EPS)
+    assert abs(float(np.dot(multiply(palm["wxyz"], finger["wxyz"]), link_wxyz[0]))) == pytest.approx(
+        1.0, abs=1e-6
+    )
     moved = {m["name"] for m in named(messages, "SetPositionMessage")}
-    assert "/kitchen/hand/index_0" in moved
     assert not moved & {"/kitchen/griddle", "/kitchen/counter", "/kitchen/body5"}
 
 
