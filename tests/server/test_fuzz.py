@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 
 import pytest
 import schemathesis
@@ -118,3 +119,60 @@ def test_oversized_messages_are_refused_before_parsing():
     with pytest.raises(ProtocolError) as exc:
         parse_client_message(b"{" + b" " * MAX_MESSAGE_BYTES + b"}")
     assert exc.value.code is ErrorCode.MESSAGE_TOO_LARGE
+
+
+def test_a_live_session_survives_fuzzed_websocket_messages(tmp_path):
+    """Generated messages (valid and broken) into a real session's WebSocket: each is answered by an
+    error or accepted, never a crash; afterwards the session still answers and still moves the hand."""
+    import httpx
+    from live_server import start_server
+    from websockets.sync.client import connect
+
+    from server.protocol import PROTOCOL_VERSION, parse_server_message
+
+    with start_server(tmp_path / "server", env={"PANCAKE_VIEWER_ENABLED": "0"}) as server:
+        body = {"nickname": "fuzz", "consent": False, "phase": "flip", "device": "generic"}
+        created = httpx.post(f"{server.base_url}/api/sessions", json=body, timeout=60).json()
+        with connect(server.ws_base_url + created["ws_url"], max_size=None) as ws:
+            hello = {"type": "hello", "protocol_version": PROTOCOL_VERSION, "token": created["token"]}
+            ws.send(json.dumps(hello))
+            assert json.loads(ws.recv(timeout=30))["type"] == "welcome"
+            probes = iter(range(10**9))
+
+            def answered() -> list[dict]:
+                """Everything the server sent until the pong of a fresh ping."""
+                probe = float(next(probes))
+                ws.send(json.dumps({"type": "ping", "client_time": probe}))
+                seen = []
+                while True:
+                    raw = ws.recv(timeout=30)
+                    parse_server_message(raw)  # every reply is a valid message of the protocol
+                    message = json.loads(raw)
+                    if message["type"] == "pong" and message["client_time"] == probe:
+                        return seen
+                    seen.append(message)
+
+            @given(message=_pose_like | _json_values | st.binary(max_size=200))
+            @settings(max_examples=60, deadline=None, derandomize=True, database=None)
+            def send(message) -> None:
+                ws.send(message if isinstance(message, bytes) else json.dumps(message, allow_nan=True))
+                for reply in answered():
+                    if reply["type"] == "error":
+                        assert reply["code"] in set(ErrorCode) and not reply["fatal"], reply
+
+            send()
+            ws.send(
+                json.dumps(
+                    {
+                        "type": "pose",
+                        "seq": 10**6,
+                        "position": [0.05, -0.1, 0.25],
+                        "quaternion": [1, 0, 0, 0],
+                        "grip": 0,
+                    }
+                )
+            )
+            deadline = time.monotonic() + 30
+            while json.loads(ws.recv(timeout=30)).get("last_seq") != 10**6:
+                assert time.monotonic() < deadline, "the hand stopped taking poses after the fuzz"
+        assert httpx.get(f"{server.base_url}/api/sessions/{created['session_id']}").status_code == 200

@@ -55,7 +55,7 @@ def test_two_instances_share_episodes_and_models_but_not_sessions(postgres_url, 
 
         # A session lives on the instance that created it; its episode is recorded into the shared store.
         body = {"nickname": "ann", "consent": True, "phase": "flip", "device": "scripted"}
-        created = httpx.post(f"{a.base_url}/api/sessions", json=body).json()
+        created = httpx.post(f"{a.base_url}/api/sessions", json=body, timeout=60).json()
         session_id, episode_id = created["session_id"], created["episode_id"]
         assert httpx.get(f"{a.base_url}/api/sessions/{session_id}").status_code == 200
         assert httpx.get(f"{b.base_url}/api/sessions/{session_id}").status_code == 404
