@@ -87,7 +87,7 @@ async def create_session(body: SessionCreate, request: Request, response: Respon
         seed=body.seed,
     )
     try:
-        session = _manager(request).create(spec)
+        session = await _manager(request).create(spec)
     except SessionLimitError as exc:
         raise HTTPException(
             status.HTTP_503_SERVICE_UNAVAILABLE, str(exc), headers={"Retry-After": str(exc.retry_after_s)}

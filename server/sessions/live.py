@@ -88,6 +88,10 @@ class LivePredictor:
                     self.score = None
         return alerts
 
+    def segment_scores(self) -> dict[str, float | None]:
+        """The current score of every segment with a model (None while the segment is not open)."""
+        return {p.value: (self.score if p in self._open else None) for p in self._detectors}
+
     def on_frame(
         self, frame_index: int, t: float, hand_pos: np.ndarray, hand_quat: np.ndarray
     ) -> list[Alert]:

@@ -1,7 +1,10 @@
 """The session manager: creates game sessions, tracks their worker processes and ends them.
 
-Each session runs in a worker process of its own (:func:`~server.sessions.worker.run_worker`,
-``spawn`` start method: a clean interpreter, no copy of the server's threads or sockets). A thread
+Each session runs in a worker process of its own (:func:`~server.sessions.worker.run_worker`). The
+workers are forked by multiprocessing's ``forkserver``: a clean process started once, with the
+worker's modules (pybullet, the kitchen, the store, the predictor) imported in it, so a worker
+carries no copy of the server's threads or sockets (as with ``spawn``) yet starts in milliseconds
+instead of re-importing everything for seconds (which under load delayed every new session). A thread
 per session reads the worker's reports, so the event loop never blocks on a worker; reports are
 handed to the loop, which fans them out to the session's WebSocket connections. When a worker's pipe
 closes without a stop having been asked for, the worker has crashed: its episode is marked
@@ -40,13 +43,17 @@ RETRY_AFTER_S = 30
 """What a create beyond the session limit tells the client to wait (s)."""
 STOP_GRACE_S = 10.0
 """How long a worker may take to close its episode and exit after a stop before it is killed."""
+START_TIMEOUT_S = 120.0
+"""A worker that has not reported ready this long (s) after its session was created is given up."""
 CLIENT_QUEUE = 256
 """Messages queued per connection; a client that falls this far behind loses the newest ones."""
 
 CLOSE = "close"
 """The kind of the last item a connection's queue gets: the session is over, close the socket."""
 
-_CTX = multiprocessing.get_context("spawn")
+_CTX = multiprocessing.get_context("forkserver")
+_WORKER_MODULES = ["server.sessions.worker"]
+"""Imported once in the fork server, so every worker starts with them loaded."""
 
 
 class SessionLimitError(RuntimeError):
@@ -85,6 +92,7 @@ class Session:
     created_at: float = field(default_factory=time.time)
     last_activity: float = field(default_factory=time.monotonic)
     viewer_port: int | None = None
+    ready: bool = False
     controller: object | None = None
     subscribers: set[asyncio.Queue] = field(default_factory=set)
     stop_reason: str | None = None
@@ -177,6 +185,9 @@ class SessionManager:
         """Start the idle reaper (call from the app's lifespan)."""
         self._loop = asyncio.get_running_loop()
         self._reaper = asyncio.create_task(self._reap_idle())
+        # The fork server starts with the first session (which waits for its imports): a server
+        # that never hosts a session, as in most tests, never pays for them.
+        _CTX.set_forkserver_preload(_WORKER_MODULES)
 
     async def stop(self) -> None:
         """End every session and wait for the workers to exit."""
@@ -193,7 +204,7 @@ class SessionManager:
 
     # --- sessions ------------------------------------------------------------------------------
 
-    def create(self, spec: SessionSpec) -> Session:
+    async def create(self, spec: SessionSpec) -> Session:
         """Start a session and its worker; raises :class:`SessionLimitError` at ``max_sessions``."""
         if self._loop is None:
             raise RuntimeError("SessionManager.start() has not run")
@@ -227,10 +238,17 @@ class SessionManager:
         process = _CTX.Process(
             target=run_worker, args=(cfg, child_conn, session.slot), name=f"session-{session.id}", daemon=True
         )
-        process.start()
-        child_conn.close()  # so the parent sees EOF when the worker dies
         session.process, session.conn = process, parent_conn
-        self._sessions[session.id] = session
+        self._sessions[session.id] = session  # counted against the limit while it starts
+        try:
+            # In a thread: the first start waits for the fork server to finish its imports.
+            await asyncio.to_thread(process.start)
+        except BaseException:
+            self._sessions.pop(session.id, None)
+            parent_conn.close()
+            raise
+        finally:
+            child_conn.close()  # so the parent sees EOF when the worker dies
         self.metrics.sessions.set(len(self._sessions))
         threading.Thread(
             target=self._read_reports, args=(session,), name=f"session-{session.id}", daemon=True
@@ -334,6 +352,8 @@ class SessionManager:
             session.seed = payload["seed"]
         elif kind == "ready":
             session.viewer_port = payload["viewer_port"]
+            session.ready = True
+            session.touch()  # idle time counts from when the player can play
         elif kind == "fatal":
             session.failure = str(payload)
         elif kind != "ended":
@@ -366,5 +386,7 @@ class SessionManager:
             await asyncio.sleep(period)
             now = time.monotonic()
             for session in self.list():
-                if now - session.last_activity > timeout:
+                if session.ready and now - session.last_activity > timeout:
                     self.end(session.id, f"no controller message for {timeout:g} s")
+                elif not session.ready and now - session.last_activity > START_TIMEOUT_S:
+                    self.end(session.id, f"its worker did not start in {START_TIMEOUT_S:g} s")

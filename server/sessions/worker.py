@@ -99,14 +99,11 @@ class _SessionSink:
 
 
 def _open_viewer(kitchen: Kitchen, enabled: bool):
-    """The session's viewer (``server.viewer.SessionViewer``), or None when disabled or not installed."""
+    """The session's viewer on a free loopback port, or None when disabled (viser is then never loaded)."""
     if not enabled:
         return None
-    try:
-        from server.viewer import SessionViewer
-    except ImportError:
-        log.warning("server.viewer is not available: the session runs without a viewer")
-        return None
+    from server.viewer import SessionViewer
+
     return SessionViewer(kitchen, host="127.0.0.1", port=0)
 
 
@@ -175,6 +172,8 @@ class WorkerSession:
         self.broadcast(message)
         if self.viewer is not None:
             self.viewer.update(self.kitchen, self.kitchen.state)
+            for segment, score in self.live.segment_scores().items():
+                self.viewer.set_score(segment, score)
 
     # --- episodes ------------------------------------------------------------------------------
 
