@@ -160,7 +160,11 @@ class SessionViewer:
         self._max_particles = max_particles
         scene = self._server.scene
         scene.set_up_direction("+z")
-        self._server.initial_camera.position = (0.55, -0.8, 0.55)
+        # A plain sky light instead of viser's image-based one, which washes the kitchen's colours
+        # out (and a preset environment map would add its JPEG to every viewer's first download).
+        scene.configure_environment_map(hdri=None)
+        scene.add_light_hemisphere("/lights/sky", ground_color=(120, 110, 100), intensity=1.6)
+        self._server.initial_camera.position = (0.35, -0.6, 0.45)
         self._server.initial_camera.look_at = (0.0, -0.08, 0.05)
         self._client = None
         self._roles: dict[int, str] = {}

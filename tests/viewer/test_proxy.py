@@ -7,64 +7,18 @@ from __future__ import annotations
 import asyncio
 import http.client
 import re
-import threading
 import time
 
 import httpx
 import msgpack
 import numpy as np
 import pytest
-import uvicorn
 import websockets
-from fastapi import FastAPI
+from proxy_app import Sessions, viewer_app
 from viser_wire import SUBPROTOCOL, named, receive_until, replayed
 
 from server.viewer import proxy
 from sim.kitchen import Command
-
-
-class Sessions:
-    """What the proxy asks of the app's session manager (server.viewer.proxy.SessionDirectory)."""
-
-    def __init__(self):
-        self.ports: dict[str, int] = {}
-        self.starting: set[str] = set()  # sessions whose viewer has no port yet
-
-    def get(self, session_id: str) -> object | None:
-        return session_id if session_id in self.ports or session_id in self.starting else None
-
-    def viewer_port(self, session_id: str) -> int | None:
-        return self.ports.get(session_id)
-
-
-@pytest.fixture(scope="module")
-def app_server():
-    """(base URL, sessions) of an app with the viewer router on uvicorn at 127.0.0.1:<free port>."""
-    app = FastAPI()
-    app.include_router(proxy.router)
-    app.state.sessions = Sessions()
-    server = uvicorn.Server(
-        uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning", lifespan="off")
-    )
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 10
-    while not server.started:
-        assert thread.is_alive() and time.monotonic() < deadline, "uvicorn did not start"
-        time.sleep(0.02)
-    port = server.servers[0].sockets[0].getsockname()[1]
-    yield f"127.0.0.1:{port}", app.state.sessions
-    server.should_exit = True
-    thread.join(timeout=10)
-
-
-@pytest.fixture
-def session(app_server, viewer):
-    """The base address and the id of a session whose viewer is ``viewer``."""
-    base, sessions = app_server
-    sessions.ports["s1"] = viewer.port
-    yield base, "s1"
-    del sessions.ports["s1"]
 
 
 def test_the_viewer_page_and_every_file_it_references_load_through_the_app(session):
@@ -319,9 +273,7 @@ def test_a_server_without_viewers_says_so_instead_of_serving_a_page_that_never_c
 
     from fastapi.testclient import TestClient
 
-    app = FastAPI()
-    app.include_router(proxy.router)
-    app.state.sessions = Sessions()
+    app = viewer_app()
     app.state.sessions.starting.add("s")
     app.state.settings = SimpleNamespace(viewer_enabled=False)
     with TestClient(app) as client:

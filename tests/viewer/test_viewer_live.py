@@ -45,6 +45,7 @@ def test_a_session_viewer_loads_through_the_app_port_and_streams_the_hand_as_it_
         created = httpx.post(
             f"{server.base_url}/api/sessions",
             json={"nickname": "ann", "consent": False, "phase": "flip", "device": "scripted", "seed": 1},
+            timeout=60,  # a worker process starts on a loaded machine
         ).json()
         page_url = server.base_url + created["viewer_url"]
         page = httpx.get(page_url, timeout=30)
