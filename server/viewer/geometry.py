@@ -164,20 +164,6 @@ def body_meshes(client, body: int) -> tuple[list[LinkMesh], list[Plane]]:
     return meshes, planes
 
 
-def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton products ``a * b`` of one wxyz quaternion ``a`` (4,) with each row of ``b`` (L, 4)."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
-    return np.column_stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ]
-    )
-
-
 def link_poses(client, body: int, links: list[int]) -> tuple[np.ndarray, np.ndarray]:
     """World poses of the inertial frames of ``links`` of ``body``: positions (L, 3) m, wxyz (L, 4)."""
     pos = np.empty((len(links), 3))

@@ -26,11 +26,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import viser
 
-from server.viewer.geometry import body_meshes, link_poses, quat_multiply
+from server.viewer.geometry import body_meshes, link_poses
 from server.viewer.trajectory import Trajectory
 from sim.episode import HeldObject
 from sim.kitchen import Kitchen, KitchenState
-from sim.transforms import conjugate, matrix
+from sim.transforms import conjugate, matrix, multiply
 
 log = logging.getLogger(__name__)
 
@@ -369,7 +369,7 @@ class SessionViewer:
         position, wxyz = position.copy(), wxyz.copy()
         p0, q0 = position[0].copy(), wxyz[0].copy()
         position[1:] = (position[1:] - p0) @ matrix(q0)  # rows: R0^T (p - p0)
-        wxyz[1:] = quat_multiply(conjugate(q0), wxyz[1:])
+        wxyz[1:] = multiply(conjugate(q0), wxyz[1:].T).T  # multiply takes columns of components
         return position, wxyz
 
     @classmethod

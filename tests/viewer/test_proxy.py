@@ -111,16 +111,21 @@ def test_the_proxied_websocket_delivers_scene_updates_and_carries_the_camera_bac
     assert "/kitchen/hand/palm" in {m["name"] for m in named(replay, "MeshMessage")}
 
 
-def test_an_unknown_session_is_closed_with_a_policy_code(app_server):
-    base, _ = app_server
+def closed_with(url: str) -> tuple[int | None, str]:
+    """(close code, reason) of a WebSocket at ``url`` that the server closes without a message."""
 
     async def run():
-        async with websockets.connect(f"ws://{base}/viewer/nobody") as ws:
+        async with websockets.connect(url) as ws:
             with pytest.raises(websockets.exceptions.ConnectionClosed):
                 await ws.recv()
             return ws.close_code, ws.close_reason
 
-    assert asyncio.run(run()) == (1008, "unknown session")
+    return asyncio.run(run())
+
+
+def test_an_unknown_session_is_closed_with_a_policy_code(app_server):
+    base, _ = app_server
+    assert closed_with(f"ws://{base}/viewer/nobody") == (1008, "unknown session")
 
 
 def test_a_viewer_that_is_gone_closes_with_try_again(app_server, kitchen):
@@ -130,15 +135,8 @@ def test_a_viewer_that_is_gone_closes_with_try_again(app_server, kitchen):
     gone = SessionViewer(kitchen)
     sessions.ports["gone"] = gone.port
     gone.close()
-
-    async def run():
-        async with websockets.connect(f"ws://{base}/viewer/gone") as ws:
-            with pytest.raises(websockets.exceptions.ConnectionClosed):
-                await ws.recv()
-            return ws.close_code
-
     try:
-        assert asyncio.run(run()) == 1013
+        assert closed_with(f"ws://{base}/viewer/gone")[0] == 1013
     finally:
         del sessions.ports["gone"]
 
@@ -254,16 +252,9 @@ def test_a_browser_that_does_not_read_holds_the_viewer_back(app_server):
 def test_a_session_whose_viewer_is_starting_gets_the_page_and_a_try_again(app_server):
     base, sessions = app_server
     sessions.starting.add("early")
-
-    async def run():
-        async with websockets.connect(f"ws://{base}/viewer/early") as ws:
-            with pytest.raises(websockets.exceptions.ConnectionClosed):
-                await ws.recv()
-            return ws.close_code
-
     try:
         assert httpx.get(f"http://{base}/viewer/early/").status_code == 200
-        assert asyncio.run(run()) == 1013
+        assert closed_with(f"ws://{base}/viewer/early")[0] == 1013
     finally:
         sessions.starting.discard("early")
 
