@@ -26,7 +26,24 @@ class Metrics:
         self.pose_apply = Histogram(
             "pancake_pose_apply_seconds",
             "from a pose's arrival in the server to its use as the hand's target (s)",
-            buckets=(0.001, 0.002, 0.005, 0.01, 0.017, 0.025, 0.05, 0.1, 0.25),
+            buckets=(
+                0.0005,
+                0.001,
+                0.002,
+                0.003,
+                0.004,
+                0.005,
+                0.0075,
+                0.01,
+                0.0125,
+                0.015,
+                0.0175,
+                0.02,
+                0.025,
+                0.05,
+                0.1,
+                0.25,
+            ),
             registry=self.registry,
         )
         self.session_rtf = Gauge(
