@@ -14,9 +14,10 @@ from pathlib import Path
 
 import httpx
 import numpy as np
+import pytest
 import websockets
 from live_server import start_server
-from viser_wire import SUBPROTOCOL, named, receive_until, replayed
+from viser_wire import SUBPROTOCOL, decode_frame, named, receive_until, replayed
 
 from server.protocol import PROTOCOL_VERSION
 
@@ -38,6 +39,8 @@ def test_viser_is_pinned_and_the_tests_speak_its_version():
     ]
     assert pins == ["viser==1.1.1"]
     assert importlib.metadata.version("viser") == "1.1.1" and SUBPROTOCOL == "viser-v1.1.1"
+    with pytest.raises(ValueError, match="16-byte header"):
+        decode_frame(b"short")
 
 
 def test_a_session_viewer_loads_through_the_app_port_and_streams_the_hand_as_it_moves(tmp_path):
