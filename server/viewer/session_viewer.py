@@ -217,6 +217,9 @@ class SessionViewer:
                         self._send_poses(nodes)
                 self._update_particles(kitchen)
                 self._trajectory.append(state.hand_pos, PATH_RGB.get(state.held, PATH_RGB[HeldObject.NONE]))
+            # Out now rather than at viser's next 1/60 s window: one frame per update either way, and
+            # the hand's move reaches the browser up to a window sooner.
+            self._server.flush()
 
     # --- annotations -----------------------------------------------------------------------------
 
@@ -241,6 +244,7 @@ class SessionViewer:
             )
             self._alerts.append(marker)  # removing the marker removes its label
             self._trim(self._alerts)
+            self._server.flush()
 
     def label_event(self, kind: str, position: tuple[float, float, float], t: float) -> None:
         """A small text label ``kind`` at ``position`` (3,) m, world frame, for an event at ``t`` (s)."""
