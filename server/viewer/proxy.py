@@ -121,9 +121,13 @@ def viewer_page_redirect(session_id: str, request: Request) -> RedirectResponse:
 @router.get(
     "/viewer/{session_id}/{path:path}",
     response_class=FileResponse,
-    responses={404: {"description": "No such session, or no such file of the viewer"}},
+    response_model=None,
+    responses={
+        307: {"description": "index.html: the page is at the folder's URL"},
+        404: {"description": "No such session, or no such file of the viewer"},
+    },
 )
-def viewer_page(session_id: str, path: str, request: Request) -> FileResponse:
+def viewer_page(session_id: str, path: str, request: Request) -> FileResponse | RedirectResponse:
     """The live 3D viewer of session ``session_id`` (viser's web client; ``path`` '' is the page).
 
     A session whose viewer is still starting gets the page at once: the client retries its WebSocket."""
@@ -132,6 +136,9 @@ def viewer_page(session_id: str, path: str, request: Request) -> FileResponse:
         raise HTTPException(404, f"no session {session_id!r}; create one with POST /api/sessions")
     if port is None and not _viewers_enabled(request.app):
         raise HTTPException(404, "this server runs without viewers (PANCAKE_VIEWER_ENABLED is off)")
+    if path == "index.html":  # the page must load from its folder's URL to derive its WebSocket's
+        query = f"?{request.url.query}" if request.url.query else ""
+        return RedirectResponse(f"./{query}", status_code=307)
     file = client_file(path)
     if file is None:
         raise HTTPException(404, f"the viewer has no file {path!r}")

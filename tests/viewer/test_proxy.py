@@ -31,7 +31,8 @@ def test_the_viewer_page_and_every_file_it_references_load_through_the_app(sessi
         local = [r for r in refs if not re.match(r"(data:|[a-z]+://|//|#)", r)]
         for ref in local:  # viser 1.1.1 inlines its JS and CSS; any file it names must load
             assert client.get(f"/viewer/{sid}/{ref}").status_code == 200, ref
-        assert client.get(f"/viewer/{sid}/index.html").text == page.text
+        index = client.get(f"/viewer/{sid}/index.html")
+        assert index.status_code == 307 and index.headers["location"] == "./"
         redirect = client.get(f"/viewer/{sid}", params={"darkMode": ""})
         assert redirect.status_code == 307 and redirect.headers["location"] == f"{sid}/?darkMode="
         assert client.get("/viewer/nobody/").status_code == 404
