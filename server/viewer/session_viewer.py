@@ -154,30 +154,34 @@ class SessionViewer:
         # (the public URL is the app's /viewer/{id}/, not this one).
         with contextlib.redirect_stdout(io.StringIO()):
             self._server = viser.ViserServer(host=host, port=port, label="pancake kitchen", verbose=False)
-        self.host = host
-        self.port: int = self._server.get_port()
-        log.info("viewer listening", extra={"host": host, "port": self.port})
-        self._max_particles = max_particles
-        scene = self._server.scene
-        scene.set_up_direction("+z")
-        # A plain sky light instead of viser's image-based one, which washes the kitchen's colours
-        # out (and a preset environment map would add its JPEG to every viewer's first download).
-        scene.configure_environment_map(hdri=None)
-        scene.add_light_hemisphere("/lights/sky", ground_color=(120, 110, 100), intensity=1.6)
-        self._server.initial_camera.position = (0.35, -0.6, 0.45)
-        self._server.initial_camera.look_at = (0.0, -0.08, 0.05)
-        self._client = None
-        self._roles: dict[int, str] = {}
-        self._bodies: dict[int, _BodyNodes] = {}
-        self._particles: viser.PointCloudHandle | None = None
-        self._trajectory = Trajectory(scene, chunk_segments=chunk_segments)
-        self._alerts: list[viser.IcosphereHandle] = []
-        self._labels: list[viser.LabelHandle] = []
-        self._alert_count = 0
-        self._label_count = 0
-        self._scores: dict[str, viser.GuiMarkdownHandle] = {}
-        self._closed = False
-        self.reset(kitchen)
+        try:
+            self.host = host
+            self.port: int = self._server.get_port()
+            log.info("viewer listening", extra={"host": host, "port": self.port})
+            self._max_particles = max_particles
+            scene = self._server.scene
+            scene.set_up_direction("+z")
+            # A plain sky light instead of viser's image-based one, which washes the kitchen's colours
+            # out (and a preset environment map would add its JPEG to every viewer's first download).
+            scene.configure_environment_map(hdri=None)
+            scene.add_light_hemisphere("/lights/sky", ground_color=(120, 110, 100), intensity=1.6)
+            self._server.initial_camera.position = (0.35, -0.6, 0.45)
+            self._server.initial_camera.look_at = (0.0, -0.08, 0.05)
+            self._client = None
+            self._roles: dict[int, str] = {}
+            self._bodies: dict[int, _BodyNodes] = {}
+            self._particles: viser.PointCloudHandle | None = None
+            self._trajectory = Trajectory(scene, chunk_segments=chunk_segments)
+            self._alerts: list[viser.IcosphereHandle] = []
+            self._labels: list[viser.LabelHandle] = []
+            self._alert_count = 0
+            self._label_count = 0
+            self._scores: dict[str, viser.GuiMarkdownHandle] = {}
+            self._closed = False
+            self.reset(kitchen)
+        except BaseException:
+            self._server.stop()  # no server thread outlives a viewer that failed to start
+            raise
 
     @property
     def server(self) -> viser.ViserServer:

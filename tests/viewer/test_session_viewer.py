@@ -7,6 +7,8 @@ import asyncio
 import collections
 import itertools
 import math
+import threading
+import time
 import urllib.request
 
 import numpy as np
@@ -261,3 +263,13 @@ def test_a_closed_viewer_refuses_updates(kitchen):
     viewer.close()
     with pytest.raises(RuntimeError, match="closed"):
         viewer.update(kitchen, kitchen.state)
+
+
+def test_a_viewer_that_fails_to_start_leaves_no_server_running(kitchen):
+    before = {t.ident for t in threading.enumerate()}
+    with pytest.raises(ValueError, match="chunk_segments must be an integer >= 1"):
+        SessionViewer(kitchen, chunk_segments=0)
+    deadline = time.monotonic() + 10
+    while {t.ident for t in threading.enumerate() if t.is_alive()} - before:
+        assert time.monotonic() < deadline, "viser's server thread is still running"
+        time.sleep(0.05)
