@@ -10,9 +10,9 @@ the real pour kitchen (its SPH batter, ~750 particles, stepping). In each the ha
 steps two 60 Hz commands per update and updates are paced at 30 Hz, as in a session; only ``update``
 is timed. One WebSocket client (viser's subprotocol) counts the bytes it receives.
 
-Reported: wall ms per update (median, p95); CPU ms per update, the process's CPU time with the viewer
-minus the same run without it (so viser's sending thread counts), and its share of one core; bytes
-per update and KB/s to one client; each scene's ratio to the flip scene. Timings on a shared machine are noisy:
+Reported: wall ms per update (median, p95); CPU ms per update (the caller's thread in ``update`` and
+viser's threads, read from their CPU clocks), and its share of one core; bytes per update and KB/s to
+one client; each scene's ratio to the flip scene. Timings on a shared machine are noisy:
 rerun before trusting a ratio. Not a test.
 """
 
@@ -95,21 +95,23 @@ class ByteCounter(threading.Thread):
         self.ws.close()
 
 
-def run_scene(phase: str, updates: int, particles: int | None, view: bool) -> dict:
-    """Step ``phase``'s kitchen for ``updates`` frames at 30 Hz, showing it in a viewer when ``view``."""
+def run_scene(phase: str, updates: int, particles: int | None) -> dict:
+    """Step ``phase``'s kitchen for ``updates`` frames at 30 Hz, shown in a viewer with one client."""
     kitchen = Kitchen(default_config(phase))
     state = kitchen.reset(0)
     shown = kitchen if particles is None else WithBatter(kitchen, MovingBatter(particles))
-    viewer = SessionViewer(shown) if view else None
-    counter = ByteCounter(viewer.port) if view else None
-    if counter is not None:
-        counter.start()
-        counter.quiet()
-    scene_bytes = counter.bytes if counter is not None else 0
+    before = set(threading.enumerate())
+    viewer = SessionViewer(shown)
+    # viser's own threads (its event loop sends the frames): their CPU is the viewer's too.
+    clocks = [time.pthread_getcpuclockid(t.ident) for t in set(threading.enumerate()) - before]
+    counter = ByteCounter(viewer.port)
+    counter.start()
+    counter.quiet()
+    scene_bytes = counter.bytes
     centre = state.hand_pos.copy()
-    times = []
+    wall, cpu = [], 0.0
+    viser_cpu = sum(time.clock_gettime(c) for c in clocks)
     tick = time.perf_counter()
-    cpu = time.process_time()
     try:
         for i in range(updates):
             # Paced at 30 Hz: viser drops a queued update that a newer one of the same node replaces,
@@ -125,29 +127,24 @@ def run_scene(phase: str, updates: int, particles: int | None, view: bool) -> di
                         f"the {phase} episode ended early: {result.state.abort_reason or 'time up'}"
                     )
                 state = result.state
-            if viewer is not None:
-                start = time.perf_counter()
-                viewer.update(shown, state)
-                times.append(time.perf_counter() - start)
-            elif particles is not None:
-                shown.batter.positions()  # the stand-in's own cost is not the viewer's
-        if counter is not None:
-            counter.quiet()
-        cpu = time.process_time() - cpu
-        streamed = counter.bytes - scene_bytes if counter is not None else 0
+            start, start_cpu = time.perf_counter(), time.thread_time()
+            viewer.update(shown, state)
+            wall.append(time.perf_counter() - start)
+            cpu += time.thread_time() - start_cpu
+        counter.quiet()
+        viser_cpu = sum(time.clock_gettime(c) for c in clocks) - viser_cpu
+        streamed = counter.bytes - scene_bytes
         n_particles = 0 if shown.batter is None else len(shown.batter.positions())
     finally:
-        if counter is not None:
-            counter.close()
-        if viewer is not None:
-            viewer.close()
+        counter.close()
+        viewer.close()
         kitchen.close()
-    ms = 1e3 * np.array(times or [math.nan])
+    ms = 1e3 * np.array(wall)
     return {
         "particles": n_particles,
         "median_ms": float(np.median(ms)),
         "p95_ms": float(np.percentile(ms, 95)),
-        "cpu_s": cpu,
+        "cpu_ms": 1e3 * (cpu + viser_cpu) / updates,
         "scene_kb": scene_bytes / 1e3,
         "bytes_per_update": streamed / updates,
         "kb_per_s": streamed / updates * UPDATE_HZ / 1e3,
@@ -163,12 +160,7 @@ def main() -> None:
         ("flip + 1,000 moving particles", "flip", 1000),
         ("pour (SPH batter)", "pour", None),
     ]
-    rows = []
-    for name, phase, particles in scenes:
-        bare = run_scene(phase, args.updates, particles, view=False)
-        shown = run_scene(phase, args.updates, particles, view=True)
-        shown["cpu_ms"] = 1e3 * (shown["cpu_s"] - bare["cpu_s"]) / args.updates
-        rows.append((name, shown))
+    rows = [(name, run_scene(phase, args.updates, particles)) for name, phase, particles in scenes]
     base = rows[0][1]
     print(f"\nSessionViewer.update, {args.updates} updates per scene at {UPDATE_HZ:.0f} Hz, one client\n")
     header = (
@@ -184,10 +176,9 @@ def main() -> None:
             f"{r['bytes_per_update']:8.0f} {r['kb_per_s']:6.1f} {r['kb_per_s'] / base['kb_per_s']:6.2f}"
         )
     print(
-        "\nwall ms: median time in update() (includes waits for viser's sending thread); CPU ms: process"
-        "\nCPU per update with the viewer minus without (viser's thread and the counting client included);"
-        "\ncore: that CPU as a share of one core at 30 Hz (the pour's is within its SPH solver's run-to-run"
-        "\nspread); scene KB: the initial replay to a new client"
+        "\nwall ms: median time in update() (includes waits for viser's sending thread); CPU ms: the"
+        "\ncaller's CPU in update() plus viser's threads' CPU, per update; core: that as a share of one"
+        "\ncore at 30 Hz; scene KB: the initial replay to a new client"
     )
 
 
