@@ -152,6 +152,7 @@ class BodyState:
     linear_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))  # [m/s]
     angular_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))  # [rad/s]
     friction: float = 1.0  # scale of the viscous coupling (0 free slip, 1 the fluid's viscosity)
+    reach: float = 0.0  # largest distance of a boundary point from the body origin [m]
 
     def pose_at(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
         """(position (3,), rotation matrix (3,3)) after moving with the current velocity for tau [s]."""

@@ -16,10 +16,12 @@ _MAX_CELLS = 2**31 - 1
 
 
 class SolverKind(enum.Enum):
-    """Pressure solver: weakly compressible (paper eq. 1-6) or predictive-corrective (PCISPH)."""
+    """Pressure solver: weakly compressible (paper eq. 1-6), predictive-corrective (PCISPH) or
+    divergence-free (DFSPH, Bender & Koschier 2015)."""
 
     WCSPH = "wcsph"
     PCISPH = "pcisph"
+    DFSPH = "dfsph"
 
 
 def _vec3(name: str, value: object) -> Vec3:
@@ -55,6 +57,10 @@ class FluidConfig:
     pcisph_min_iterations: int = 2  # [1]
     pcisph_max_iterations: int = 60  # [1]
     pcisph_max_dt: float = 0.001  # PCISPH substep cap [s]; its correction diverges near walls at ~2 ms
+    dfsph_tolerance: float = 0.001  # DFSPH: mean relative compression predicted per substep [1]
+    dfsph_divergence_tolerance: float = 0.001  # DFSPH: mean relative density change per substep [1]
+    dfsph_min_iterations: int = 0  # per solve, after the warm start (which may already meet the tolerance)
+    dfsph_max_iterations: int = 100  # per solve [1]
     viscosity_sweeps: int = 3  # Jacobi sweeps of the implicit viscosity step per substep [1]
     wall_margin: float = 0.9  # closest approach of a particle centre to a static wall, in radii [1]
     surface_threshold: float = 0.32  # colour-gradient threshold |n| * h above which sigma acts [1]
@@ -75,6 +81,8 @@ class FluidConfig:
             "cfl",
             "max_dt",
             "pcisph_tolerance",
+            "dfsph_tolerance",
+            "dfsph_divergence_tolerance",
             "surface_threshold",
             "wall_margin",
         ):
@@ -88,6 +96,7 @@ class FluidConfig:
             "boundary_capacity",
             "pcisph_min_iterations",
             "pcisph_max_iterations",
+            "dfsph_max_iterations",
             "viscosity_sweeps",
             "max_neighbors",
             "max_boundary_neighbors",
@@ -98,6 +107,11 @@ class FluidConfig:
                 raise ValueError(f"FluidConfig.{name} must be an integer >= 1, got {value!r}")
         if self.pcisph_max_iterations < self.pcisph_min_iterations:
             raise ValueError("FluidConfig.pcisph_max_iterations must be >= pcisph_min_iterations")
+        m = self.dfsph_min_iterations
+        if not isinstance(m, int) or isinstance(m, bool) or not 0 <= m <= self.dfsph_max_iterations:
+            raise ValueError(
+                f"FluidConfig.dfsph_min_iterations must be an integer in 0..dfsph_max_iterations, got {m!r}"
+            )
         object.__setattr__(self, "domain_min", _vec3("domain_min", self.domain_min))
         object.__setattr__(self, "domain_max", _vec3("domain_max", self.domain_max))
         object.__setattr__(self, "gravity", _vec3("gravity", self.gravity))

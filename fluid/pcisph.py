@@ -71,12 +71,14 @@ class PCISPHSolver(WCSPHSolver):
     @ti.kernel
     def _start(self, n: ti.i32, src: ti.i32, dt: ti.f32):
         st = self.st
+        ti.loop_config(serialize=st.serial)
         for i in range(n):
             vi = st.vit[src, i]  # velocity with all non-pressure forces
             st.acc[i] = (vi - st.v[i]) / dt
             st.xp[0, i], _ = stages.project(st, st.x[i] + dt * vi, vi)
             diag = ti.max(pcisph_diagonal(st, i), self.bulk_diagonal)
             st.pdelta[i] = OMEGA * st.rho0 * st.rho0 / (dt * dt * diag)
+        ti.loop_config(serialize=st.serial)
         for i in range(n):  # warm start: pressure of the previous substep (hydrostatic part persists)
             ap = pcisph_pressure_at(st, i, 0, 0.0, False)
             st.ap[i] = ap
@@ -86,12 +88,14 @@ class PCISPHSolver(WCSPHSolver):
     @ti.kernel
     def _iterate(self, n: ti.i32, par: ti.i32, dt: ti.f32) -> ti.f32:
         st = self.st
+        ti.loop_config(serialize=st.serial)
         for i in range(n):
             r = density_at(st, i, st.xp[par, i], True, par)  # predicted density
             st.rho[i] = r
             e = r - st.rho0
             st.p[i] = ti.max(st.p[i] + st.pdelta[i] * e, 0.0)  # pressure correction (S&P 2009, eq. 8)
             st.red[3] += ti.max(e, 0.0) / st.rho0
+        ti.loop_config(serialize=st.serial)
         for i in range(n):
             ap = pcisph_pressure_at(st, i, par, 0.0, False)
             st.ap[i] = ap
@@ -104,6 +108,7 @@ class PCISPHSolver(WCSPHSolver):
     @ti.kernel
     def _finish_pcisph(self, n: ti.i32, src: ti.i32, par: ti.i32, dt: ti.f32, weight: ti.f32) -> ti.f32:
         st = self.st
+        ti.loop_config(serialize=st.serial)
         for i in range(n):
             if st.bnbc[i] > 0:
                 viscosity_reaction(st, i, st.vit[src, i], weight)

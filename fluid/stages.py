@@ -33,6 +33,7 @@ def _rotate(w: vec3, tau: ti.f32, u: vec3) -> vec3:
 def build_grids(st: ti.template(), n: ti.i32, nb: ti.i32, tau: ti.f32):
     """Place boundary particles at time tau into the step (rigid motion from the body's pose and
     velocity), then counting-sort fluid and boundary particles into their grids (3 loops)."""
+    ti.loop_config(serialize=st.serial)
     for i in range(ti.max(n, nb)):
         if i < nb:
             body = st.bbody[i]
@@ -44,9 +45,11 @@ def build_grids(st: ti.template(), n: ti.i32, nb: ti.i32, tau: ti.f32):
             grid.count(st, st.bgrid, i, xw)
         if i < n:
             grid.count(st, st.grid, i, st.x[i])
+    ti.loop_config(serialize=True)  # one iteration: the prefix sums run serially
     for _ in range(1):
         grid.prefix(st.grid, 1)
         grid.prefix(st.bgrid, nb)
+    ti.loop_config(serialize=st.serial)
     for i in range(ti.max(n, nb)):
         if i < nb:
             grid.scatter(st.bgrid, i, st.bx[i])
@@ -55,18 +58,26 @@ def build_grids(st: ti.template(), n: ti.i32, nb: ti.i32, tau: ti.f32):
 
 
 @ti.func
+def neighbour_lists(st: ti.template(), i: ti.i32, xi: vec3, nb: ti.i32):
+    """Fluid and boundary neighbour lists of particle i at xi (counts capped at the list sizes; the
+    largest uncapped count goes to the step's statistics)."""
+    c = grid.query(st, st.grid, xi, i, True, st.nbl, st.max_nb)
+    st.nbc[i] = ti.min(c, st.max_nb)
+    cb = 0
+    if nb > 0:
+        cb = grid.query(st, st.bgrid, xi, i, False, st.bnbl, st.max_bnb)
+    st.bnbc[i] = ti.min(cb, st.max_bnb)
+    ti.atomic_max(st.bad[1], ti.max(c, cb))
+
+
+@ti.func
 def lists_and_density(st: ti.template(), n: ti.i32, nb: ti.i32, wcsph: ti.template()):
     """Neighbour lists (fluid and boundary) and the density of eq. (4) in one loop; WCSPH also the
     Desbrun pressure p = k (rho - rho0), clamped at 0 against the tensile instability."""
+    ti.loop_config(serialize=st.serial)
     for i in range(n):
         xi = st.x[i]
-        c = grid.query(st, st.grid, xi, i, True, st.nbl, st.max_nb)
-        st.nbc[i] = ti.min(c, st.max_nb)
-        cb = 0
-        if nb > 0:
-            cb = grid.query(st, st.bgrid, xi, i, False, st.bnbl, st.max_bnb)
-        st.bnbc[i] = ti.min(cb, st.max_bnb)
-        ti.atomic_max(st.bad[1], ti.max(c, cb))
+        neighbour_lists(st, i, xi, nb)
         r = density_at(st, i, xi, False, 0)
         st.rho[i] = r
         if ti.static(st.sigma > 0.0):

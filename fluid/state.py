@@ -6,14 +6,20 @@ the world (kernel radius, particle mass, material) are plain attributes that the
 solver classes (``ti.data_oriented``) read at compile time.
 """
 
-from __future__ import annotations
-
 import math
 
 import taichi as ti
 
+from .backend import num_threads
 from .config import FluidConfig
 from .walls import MAX_BOXES
+
+
+def _each(fb: ti.FieldsBuilder, axes, shape, *fields) -> None:
+    """Place every field in its own dense array (structure of arrays): the neighbour loops read a few
+    fields of many particles, so each cache line then holds only data that is used."""
+    for f in fields:
+        fb.dense(axes, shape).place(f)
 
 
 @ti.data_oriented
@@ -31,7 +37,9 @@ class GridFields:
         self.starts = ti.field(ti.i32)  # (buckets + 1,) first entry of each bucket in `order`
         self.sorted_lin = ti.field(ti.i32)  # (capacity,) lin_of in sorted order (contiguous scans)
         self.sorted_x = ti.Vector.field(3, ti.f32)  # (capacity,) positions in sorted order [m]
-        fb.dense(ti.i, capacity).place(self.lin_of, self.slot, self.order, self.sorted_lin, self.sorted_x)
+        for f in (self.lin_of, self.slot, self.order):
+            fb.dense(ti.i, capacity).place(f)
+        fb.dense(ti.i, capacity).place(self.sorted_lin, self.sorted_x)  # scanned together
         fb.dense(ti.i, self.num_buckets).place(self.counts)
         fb.dense(ti.i, self.num_buckets + 1).place(self.starts)
 
@@ -40,7 +48,7 @@ class GridFields:
 class FluidState:
     """All fields of a world. Shapes: fluid (capacity,), boundary (boundary_capacity,), bodies (max_bodies,)."""
 
-    def __init__(self, cfg: FluidConfig, mass: float, wall_scale: float):
+    def __init__(self, cfg: FluidConfig, mass: float, wall_scale: float, arch: str):
         pre = cfg.preset
         # compile-time constants of this world
         self.h = float(cfg.support_radius)  # [m]
@@ -59,6 +67,10 @@ class FluidState:
         self.dims = tuple(int(d) for d in cfg.grid_dims)
         self.max_nb = int(cfg.max_neighbors)
         self.max_bnb = int(cfg.max_boundary_neighbors)
+        # One CPU thread: run every loop serially on the calling thread. A parallel loop hands its
+        # work to the thread pool even for one thread, a wake-up per loop (several per substep) that
+        # costs more than a thousand particles' work on a loaded machine.
+        self.serial = arch == "cpu" and num_threads() == 1
         cap, bcap, nbod = cfg.capacity, cfg.boundary_capacity, cfg.max_bodies
 
         fb = ti.FieldsBuilder()
@@ -72,20 +84,25 @@ class FluidState:
         self.vstar, self.vbnd = v3(), v3()  # implicit viscosity: explicit velocity, boundary term [m/s]
         self.ncol = v3()  # colour-field gradient [1/m]
         self.vdiag = ti.field(ti.f32)  # implicit viscosity: diagonal coefficient [1]
-        fb.dense(ti.i, cap).place(
+        # DFSPH: factor alpha [m^5/kg], walls' density gradient [kg/m^4], in the divergence solve (0/1),
+        # stiffness of the current iteration and its sum over the solve [m^2/s^2]
+        self.alpha, self.gwall, self.div_on = ti.field(ti.f32), v3(), ti.field(ti.i32)
+        self.kap, self.ksum = ti.field(ti.f32), ti.field(ti.f32)
+        _each(fb, ti.i, cap,
             self.x, self.v, self.acc, self.ap, self.rho, self.p, self.pbar, self.pdelta, self.nbc, self.bnbc, self.vstar, self.vbnd, self.ncol,
-            self.vdiag,
+            self.vdiag, self.alpha, self.gwall, self.div_on, self.kap, self.ksum,
         )  # fmt: skip
         self.xp = v3()  # (2, capacity) predicted positions, double buffered (PCISPH) [m]
         self.vit = v3()  # (2, capacity) viscosity Jacobi iterates, double buffered [m/s]
-        fb.dense(ti.ij, (2, cap)).place(self.xp, self.vit)
+        self.kstore = ti.field(ti.f32)  # (2, capacity) DFSPH warm start: [0] divergence, [1] density solve
+        _each(fb, ti.ij, (2, cap), self.xp, self.vit, self.kstore)  # (kappa dt^2) [kg/m^3 m^5/kg]
         self.nbl, self.bnbl = ti.field(ti.i32), ti.field(ti.i32)  # neighbour lists
         fb.dense(ti.ij, (cap, self.max_nb)).place(self.nbl)
         fb.dense(ti.ij, (cap, self.max_bnb)).place(self.bnbl)
         # boundary particles (Akinci et al. 2012)
         self.bx, self.bv, self.bx_body = v3(), v3(), v3()  # world m, world m/s, body-frame m
         self.bpsi, self.bbody = ti.field(ti.f32), ti.field(ti.i32)  # psi = rho0 V_b [kg], body id
-        fb.dense(ti.i, bcap).place(self.bx, self.bv, self.bx_body, self.bpsi, self.bbody)
+        _each(fb, ti.i, bcap, self.bx, self.bv, self.bx_body, self.bpsi, self.bbody)
         # bodies: pose at the start of the step, velocity, wrench accumulators
         self.body_pos, self.body_lin, self.body_ang = v3(), v3(), v3()  # m, m/s, rad/s
         self.body_force, self.body_torque = v3(), v3()  # N, N m
@@ -113,6 +130,47 @@ class FluidState:
         self._tree = fb.finalize()
         self.bad.fill(0)
         self.bad[0] = 2147483647
+
+    @ti.kernel
+    def begin_step(self, bodies: ti.types.ndarray(dtype=ti.f32, ndim=2), nbodies: ti.i32):
+        """Upload the bodies' poses and velocities (rows: position 3, rotation matrix 9 row-major,
+        linear 3, angular velocity 3) and zero the step's wrench and statistics: one launch."""
+        ti.loop_config(serialize=True)  # a few bodies: not worth waking the thread pool
+        for k in range(nbodies):
+            self.body_pos[k] = ti.Vector([bodies[k, 0], bodies[k, 1], bodies[k, 2]])
+            for a, b in ti.static(ti.ndrange(3, 3)):  # the 3x3 entries of a matrix, not a neighbour loop
+                self.body_rot[k][a, b] = bodies[k, 3 + 3 * a + b]
+            self.body_lin[k] = ti.Vector([bodies[k, 12], bodies[k, 13], bodies[k, 14]])
+            self.body_ang[k] = ti.Vector([bodies[k, 15], bodies[k, 16], bodies[k, 17]])
+            self.body_force[k] = ti.Vector([0.0, 0.0, 0.0])
+            self.body_torque[k] = ti.Vector([0.0, 0.0, 0.0])
+        ti.loop_config(serialize=True)
+        for k in range(3):
+            self.step_stats[k] = 0.0
+
+    @ti.kernel
+    def end_step(self, out: ti.types.ndarray(dtype=ti.f32, ndim=1), nbodies: ti.i32):
+        """Download the step's statistics (out[0:3]) and the bodies' wrench (out[3 + 6k : 9 + 6k]:
+        force, torque): one launch."""
+        ti.loop_config(serialize=True)
+        for k in range(3):
+            out[k] = self.step_stats[k]
+        ti.loop_config(serialize=True)
+        for k in range(nbodies):
+            for a in ti.static(range(3)):
+                out[3 + 6 * k + a] = self.body_force[k][a]
+                out[6 + 6 * k + a] = self.body_torque[k][a]
+
+    @ti.kernel
+    def read_xv(
+        self, x: ti.types.ndarray(dtype=ti.f32, ndim=2), v: ti.types.ndarray(dtype=ti.f32, ndim=2), n: ti.i32
+    ):
+        """Copy the first n positions and velocities into (n, 3) host arrays: one launch."""
+        ti.loop_config(serialize=self.serial)
+        for i in range(n):
+            for a in ti.static(range(3)):
+                x[i, a] = self.x[i][a]
+                v[i, a] = self.v[i][a]
 
     def destroy(self) -> None:
         """Free the device memory of this world (the world is unusable afterwards)."""

@@ -29,6 +29,7 @@ class WCSPHSolver:
         st = self.st
         stages.build_grids(st, n, nb, tau)
         stages.lists_and_density(st, n, nb, ti.static(self.wcsph))
+        ti.loop_config(serialize=st.serial)
         for i in range(n):
             a = forces_at(st, i, ti.static(self.wcsph), weight, dt)
             vs = st.v[i] + dt * a
@@ -38,12 +39,14 @@ class WCSPHSolver:
     @ti.kernel
     def _viscosity(self, n: ti.i32, src: ti.i32, dt: ti.f32):
         st = self.st
+        ti.loop_config(serialize=st.serial)
         for i in range(n):
             st.vit[1 - src, i] = viscosity_jacobi(st, i, src, dt)
 
     @ti.kernel
     def _finish(self, n: ti.i32, src: ti.i32, dt: ti.f32, weight: ti.f32) -> ti.f32:
         st = self.st
+        ti.loop_config(serialize=st.serial)
         for i in range(n):
             vi = st.vit[src, i]
             if st.bnbc[i] > 0:

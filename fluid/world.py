@@ -15,6 +15,7 @@ from scipy.spatial import cKDTree
 from . import bodies as _b
 from .backend import init_backend
 from .config import FluidConfig, SolverKind
+from .dfsph import DFSPHSolver
 from .errors import NonFiniteStateError
 from .kernels import lattice_offsets, poly6_np
 from .pcisph import PCISPHSolver
@@ -80,7 +81,7 @@ _MAX_SUBSTEPS = 100_000  # per step; beyond this a CFL-adaptive step is a runawa
 
 
 class FluidWorld:
-    """An SPH fluid (WCSPH or PCISPH) with static analytic walls and moving rigid bodies.
+    """An SPH fluid (WCSPH, PCISPH or DFSPH) with static analytic walls and moving rigid bodies.
 
     Typical use by the kitchen (240 Hz)::
 
@@ -106,9 +107,14 @@ class FluidWorld:
         # Mass such that a particle inside a full emission lattice has exactly rho0 (eq. 4).
         lattice_w = poly6_np(np.linalg.norm(lattice_offsets(cfg.spacing, h), axis=1), h).sum()
         self._mass = float(pre.rest_density / lattice_w)
-        self._st = FluidState(cfg, self._mass, _wall_scale(cfg.spacing, h, lattice_w))
+        self._st = FluidState(cfg, self._mass, _wall_scale(cfg.spacing, h, lattice_w), self.arch)
         if cfg.solver is SolverKind.WCSPH:
             self._solver: WCSPHSolver = WCSPHSolver(self._st, cfg.viscosity_sweeps)
+        elif cfg.solver is SolverKind.DFSPH:
+            self._solver = DFSPHSolver(
+                self._st, cfg.viscosity_sweeps, cfg.spacing, cfg.dfsph_tolerance, cfg.dfsph_divergence_tolerance,
+                cfg.dfsph_min_iterations, cfg.dfsph_max_iterations,
+            )  # fmt: skip
         else:
             self._solver = PCISPHSolver(
                 self._st, cfg.viscosity_sweeps, cfg.spacing, cfg.pcisph_tolerance, cfg.pcisph_min_iterations,
@@ -120,9 +126,12 @@ class FluidWorld:
         self._bpsi_host = np.zeros(bcap, dtype=np.float32)
         self._bodies: list[_b.BodyState] = []
         self._wrench = np.zeros((cfg.max_bodies, 2, 3))
+        self._body_rows = np.zeros((cfg.max_bodies, 18), dtype=np.float32)  # see _place_bodies
+        self._step_out = np.zeros(3 + 6 * cfg.max_bodies, dtype=np.float32)  # see FluidState.end_step
         self._boxes: list[tuple[np.ndarray, np.ndarray, int, float]] = []
         self._n = 0
         self._nb = 0
+        self._xv: tuple[np.ndarray, np.ndarray] | None = None  # see _read_xv
         self._vmax = 0.0
         self._last_dt = 0.0
         self.time = 0.0  # simulated time [s]
@@ -212,7 +221,10 @@ class FluidWorld:
         self._st.bx_body.from_numpy(self._bx_body_host)
         self._st.bbody.from_numpy(self._bbody_host)
         self._st.bpsi.from_numpy(self._bpsi_host)
-        self._bodies.append(_b.BodyState(name=str(name), start=s, count=len(pts), friction=float(friction)))
+        reach = float(np.linalg.norm(pts, axis=1).max())
+        self._bodies.append(
+            _b.BodyState(name=str(name), start=s, count=len(pts), friction=float(friction), reach=reach)
+        )
         self._nb = e
         fr = np.zeros(self.config.max_bodies, dtype=np.float32)
         fr[: len(self._bodies)] = [b.friction for b in self._bodies]
@@ -231,6 +243,12 @@ class FluidWorld:
         body.linear_velocity = _as_vec3("linear_velocity", linear_velocity)
         body.angular_velocity = _as_vec3("angular_velocity", angular_velocity)
         self._place_bodies(0.0)
+
+    def body_pose(self, bid: int) -> tuple[np.ndarray, np.ndarray]:
+        """(position (3,) [m], unit quaternion wxyz (4,)): where the fluid's copy of the body is now
+        (its last set pose moved on by its velocity over the steps since)."""
+        body = self._body(bid)
+        return body.position.copy(), body.quat_wxyz.copy()
 
     def _body(self, bid: int) -> _b.BodyState:
         if not isinstance(bid, int | np.integer) or not 0 <= bid < len(self._bodies):
@@ -256,28 +274,19 @@ class FluidWorld:
         return pts
 
     def _place_bodies(self, tau: float) -> None:
-        """Upload the bodies' poses (at the start of the step) and velocities; the solver moves the
-        boundary particles from them every substep."""
-        if not self._bodies:
-            return
-        m = self.config.max_bodies
-        pos, rot = np.zeros((m, 3), np.float32), np.tile(np.eye(3, dtype=np.float32), (m, 1, 1))
-        lin, ang = np.zeros((m, 3), np.float32), np.zeros((m, 3), np.float32)
+        """Pack the bodies' poses (tau s into their motion) and velocities for
+        :meth:`fluid.state.FluidState.begin_step`, which uploads them at the start of the next step
+        (the solver moves the boundary particles from them every substep)."""
         for k, body in enumerate(self._bodies):
-            pos[k], rot[k] = body.pose_at(tau)
-            lin[k], ang[k] = body.linear_velocity, body.angular_velocity
-        st = self._st
-        st.body_pos.from_numpy(pos)
-        st.body_rot.from_numpy(rot)
-        st.body_lin.from_numpy(lin)
-        st.body_ang.from_numpy(ang)
+            pos, rot = body.pose_at(tau)
+            row = self._body_rows[k]
+            row[0:3], row[3:12] = pos, rot.reshape(-1)
+            row[12:15], row[15:18] = body.linear_velocity, body.angular_velocity
 
     def _body_speed(self) -> float:
         best = 0.0
         for body in self._bodies:
-            pts = self._bx_body_host[body.start : body.start + body.count]
-            reach = float(np.linalg.norm(pts, axis=1).max())
-            speed = np.linalg.norm(body.linear_velocity) + np.linalg.norm(body.angular_velocity) * reach
+            speed = np.linalg.norm(body.linear_velocity) + np.linalg.norm(body.angular_velocity) * body.reach
             best = max(best, float(speed))
         return best
 
@@ -342,6 +351,7 @@ class FluidWorld:
         self._st.x.from_numpy(x)
         self._st.v.from_numpy(v)
         self._n += k
+        self._xv = None
         return k
 
     def _check_overlap(self, pts: np.ndarray) -> None:
@@ -386,16 +396,28 @@ class FluidWorld:
         self._st.x.from_numpy(x)
         self._st.v.from_numpy(v)
         self._n = nk
+        self._xv = None
         return k
 
     # ------------------------------------------------------------------ read back
     def positions(self) -> np.ndarray:
         """Particle positions (n,3) float64 [m], world frame."""
-        return self._st.x.to_numpy()[: self._n].astype(np.float64)
+        return self._read_xv()[0].astype(np.float64)
 
     def velocities(self) -> np.ndarray:
         """Particle velocities (n,3) float64 [m/s], world frame."""
-        return self._st.v.to_numpy()[: self._n].astype(np.float64)
+        return self._read_xv()[1].astype(np.float64)
+
+    def _read_xv(self) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and velocities (n,3) float32, read in one launch and kept until the state changes
+        (the kitchen reads both once per command)."""
+        if self._xv is None:
+            x = np.empty((self._n, 3), dtype=np.float32)
+            v = np.empty((self._n, 3), dtype=np.float32)
+            if self._n:
+                self._st.read_xv(x, v, self._n)
+            self._xv = (x, v)
+        return self._xv
 
     def densities(self) -> np.ndarray:
         """Densities (n,) [kg/m^3] of the last substep (eq. 4; PCISPH: the last predicted density)."""
@@ -469,10 +491,9 @@ class FluidWorld:
         st = self._st
         if self._n > _REORDER_MIN:
             self._reorder()
-        if self._bodies:
-            st.body_force.fill(0.0)
-            st.body_torque.fill(0.0)
-        st.step_stats.fill(0.0)
+        nbod = len(self._bodies)
+        st.begin_step(self._body_rows, nbod)
+        self._xv = None
         elapsed, k = 0.0, 0
         dts: list[float] = []
         self._solver.begin_step()
@@ -496,9 +517,11 @@ class FluidWorld:
             k += 1
         iters = self._solver.last_iterations
         self._advance_bodies(dt)
-        if self._bodies:
-            self._wrench[:, 0], self._wrench[:, 1] = st.body_force.to_numpy(), st.body_torque.to_numpy()
-        stats = st.step_stats.to_numpy() if self._n else np.zeros(3)
+        st.end_step(self._step_out, nbod)
+        out = self._step_out
+        w = out[3 : 3 + 6 * nbod].reshape(nbod, 2, 3)
+        self._wrench[:nbod] = w
+        stats = out[:3] if self._n else np.zeros(3)
         max_err, mean_err, max_nb = float(stats[0]), float(stats[1]), int(stats[2])
         self.time += dt
         self.step_count += 1
@@ -506,6 +529,20 @@ class FluidWorld:
             substeps=k, dt_min=min(dts), dt_max=max(dts), max_density_error=max_err,
             mean_density_error=mean_err, max_speed=self._vmax, solver_iterations=iters, max_neighbors=max_nb,
         )  # fmt: skip
+
+    def warm_up(self) -> None:
+        """Compile the step's kernels now, so the first :meth:`step` runs at full speed.
+
+        Taichi compiles a kernel on its first launch (seconds per world; the offline cache saves
+        only the back end's part). This launches them over no particle: the state does not change.
+        """
+        st, nbod = self._st, len(self._bodies)
+        st.begin_step(self._body_rows, nbod)
+        self._solver.substep(0, 0, self.config.max_dt, 0.0, 0.0)
+        self._solver.begin_step()
+        st.end_step(self._step_out, nbod)
+        self.positions()
+        self.velocities()
 
     def _reorder(self) -> None:
         """Sort the particles by grid cell so that neighbours are close in memory (cache locality);

@@ -39,6 +39,7 @@ def test_config_defaults_and_derived_sizes():
     assert cfg.support_radius == pytest.approx(4 * cfg.particle_radius)
     assert cfg.solver is SolverKind.WCSPH
     assert FluidConfig(solver="pcisph").solver is SolverKind.PCISPH
+    assert FluidConfig(solver="dfsph").solver is SolverKind.DFSPH
     assert all(d >= 1 for d in cfg.grid_dims)
 
 
@@ -58,6 +59,10 @@ def test_config_defaults_and_derived_sizes():
         ("solver", "sph"),
         ("preset", "water"),
         ("pcisph_max_iterations", 0),
+        ("dfsph_tolerance", 0.0),
+        ("dfsph_divergence_tolerance", float("nan")),
+        ("dfsph_min_iterations", -1),
+        ("dfsph_max_iterations", 0),
     ],
 )
 def test_config_rejects_bad_values_naming_the_field(field, value):

@@ -87,6 +87,14 @@ def test_hydrostatic_column_pcisph_density():
     assert res["outside"] == 0 and res["mass_change"] == 0.0
 
 
+def test_hydrostatic_column_dfsph():
+    """DFSPH holds the column at rest density with the pressure at depth of hydrostatics (the
+    stiffness kappa is its pressure divided by rho, after Bender & Koschier 2015)."""
+    res = _hydrostatic(SolverKind.DFSPH, 0.0025, 0.04, 0.08, t_end=0.35, t_avg=0.1)
+    assert abs(res["bulk_error"]) <= 0.01, res
+    assert res["outside"] == 0 and res["mass_change"] == 0.0 and res["n"][0] == res["n"][1]
+
+
 @pytest.mark.slow
 def test_hydrostatic_column_wcsph_fine():
     res = _hydrostatic(SolverKind.WCSPH, 0.002, 0.05, 0.12, t_end=0.6, t_avg=0.15)
@@ -95,11 +103,18 @@ def test_hydrostatic_column_wcsph_fine():
     assert res["outside"] == 0 and res["mass_change"] == 0.0
 
 
-@pytest.mark.parametrize("solver", [SolverKind.WCSPH])
-def test_cup_carries_the_weight_of_its_fluid(solver):
+# DFSPH takes the whole 1/240 s as one substep, where the no-slip wall's implicit viscosity needs
+# more Jacobi sweeps to converge (3 sweeps leave the fluid's internal viscous forces unbalanced and
+# the wrench ~10 % high); WCSPH's ~50 substeps converge with the default 3.
+@pytest.mark.parametrize(("solver", "sweeps"), [(SolverKind.WCSPH, 3), (SolverKind.DFSPH, 8)])
+def test_cup_carries_the_weight_of_its_fluid(solver, sweeps):
     """Two-way coupling: a resting cup feels the fluid's weight (Akinci boundary, eq. 11)."""
     cfg = small_config(
-        particle_radius=0.002, solver=solver, domain_min=(-0.05, -0.05, -0.02), domain_max=(0.05, 0.05, 0.08)
+        particle_radius=0.002,
+        solver=solver,
+        domain_min=(-0.05, -0.05, -0.02),
+        domain_max=(0.05, 0.05, 0.08),
+        viscosity_sweeps=sweeps,
     )
     w = FluidWorld(cfg)
     cup = w.add_rigid_body("cup", fluid.sample_cylinder_cup(0.02, 0.04, 0.8 * w.spacing))

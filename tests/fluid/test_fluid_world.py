@@ -116,3 +116,26 @@ def test_two_worlds_live_side_by_side():
     a.close()
     b.step(1 / 240)
     assert np.all(np.isfinite(b.positions()))
+
+
+def test_warm_up_compiles_without_changing_the_state():
+    w = FluidWorld(small_config(solver=fluid.SolverKind.DFSPH))
+    w.emit_box((0.0, 0.0, 0.0), (0.02, 0.02, 0.02), velocity=(0.0, 0.0, -0.1))
+    x, v = w.positions(), w.velocities()
+    w.warm_up()
+    assert np.array_equal(w.positions(), x) and np.array_equal(w.velocities(), v)
+    assert w.time == 0.0 and w.step_count == 0
+    info = w.step(1 / 240)
+    assert info.substeps >= 1 and not np.array_equal(w.positions(), x)
+
+
+def test_body_pose_moves_on_with_the_body_velocity():
+    w = FluidWorld(small_config())
+    bid = w.add_rigid_body("paddle", fluid.sample_box_surface((0.01, 0.01, 0.01), w.spacing))
+    w.set_body_state(bid, (0.0, 0.0, 0.05), (1, 0, 0, 0), (0.24, 0.0, 0.0), (0.0, 0.0, 2.4))
+    w.step(1 / 240)
+    pos, quat = w.body_pose(bid)
+    assert pos == pytest.approx([0.001, 0.0, 0.05])
+    assert quat == pytest.approx([np.cos(0.005), 0.0, 0.0, np.sin(0.005)])
+    with pytest.raises(ValueError, match="unknown body"):
+        w.body_pose(3)

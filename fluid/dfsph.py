@@ -1,0 +1,290 @@
+"""Divergence-free SPH (Bender & Koschier 2015, 2017): the fast incompressible solver.
+
+Per substep (B&K 2017, Alg. 2, with the step's loop rotated so the neighbour search comes first):
+neighbour lists, density (eq. 4 of the paper) and the factor ``alpha_i``; the *divergence* solve
+makes the velocity field divergence-free (``D rho / D t = 0``); non-pressure forces (gravity, surface
+tension, implicit viscosity, shared with WCSPH) give ``v*``; the *constant-density* solve corrects
+``v*`` so the density predicted at the end of the substep is ``rho0``; then ``x += dt v``. Both solves
+are Jacobi iterations whose per-particle stiffness is ``kappa_i = alpha_i * error_i / dt^k`` with
+
+    alpha_i = rho_i / (|sum_j m_j grad W_ij + sum_b psi_b grad W_ib + G_i|^2 + sum_j |m_j grad W_ij|^2)
+
+(B&K 2015, eq. 11, with Akinci boundary particles and the analytic walls' density gradient ``G_i``),
+and the velocity update ``dv_i = -dt [sum_j m_j (kappa_i/rho_i + kappa_j/rho_j) grad W_ij +
+kappa_i/rho_i (sum_b psi_b grad W_ib + G_i)]``. Each solve starts from a share of the previous
+substep's total stiffness (a warm start, B&K 2017), so a settled fluid needs about one iteration.
+
+The gradient is that of the density kernel (poly6, eq. 4), so the predicted density change is the
+exact time derivative of the summed density and each solve a Jacobi iteration on a symmetric system.
+(With the spiky gradient of eq. 5 instead, the rate no longer matches the summed density and the
+density solve needs twice the iterations.) Stable for ``dt <= cfl * 2r / v_max`` (no sound speed):
+about 20 times the WCSPH substep at the kitchen's speeds.
+"""
+
+import numpy as np
+import taichi as ti
+
+from . import stages
+from .forces import colour_gradient, forces_at, viscosity_jacobi, viscosity_reaction, wall_fraction
+from .kernels import lattice_offsets, poly6, poly6_grad, poly6_grad_np, vec3, wall_slice_poly6
+from .state import FluidState
+from .walls import box_face
+from .wcsph import WCSPHSolver
+
+# Share of the previous substep's total stiffness each solve starts from [1]. The full value
+# overshoots (a resting column diverged); 0.8 halves the iterations but doubles the density error
+# at rest; half converges in a few iterations.
+WARM_START = 0.5
+# Fewer neighbours than this (fluid + boundary + the walls' equivalent) and a particle is at a free
+# surface, where the divergence estimate is one-sided: it is left out of the divergence solve
+# (as SPlisHSPlasH does with 20 for a 2-spacing support in 3D) [1].
+MIN_DIVERGENCE_NEIGHBOURS = 20.0
+# Neighbours of a particle in a full lattice neighbourhood (2-spacing support) [1].
+LATTICE_NEIGHBOURS = 32.0
+# Floor of alpha's denominator, as a share of a full lattice neighbourhood's [1]. A particle with a
+# few neighbours near the support's edge has a tiny denominator, and its correction would fling it.
+DEN_FLOOR = 0.5
+
+
+@ti.func
+def _grad(r: vec3, h: ti.f32) -> vec3:
+    return poly6_grad(r, r.dot(r), h)
+
+
+@ti.func
+def _wall_gradient(st: ti.template(), xi: vec3) -> vec3:
+    """G_i: gradient of the static walls' density support ``rho0 * wall_fraction`` at xi [kg/m^4]
+    (sum over faces; exact on a face, as :func:`fluid.forces.wall_fraction` is)."""
+    g = ti.Vector([0.0, 0.0, 0.0])
+    for w in range(st.meta[0]):
+        for f in range(6):
+            d, nrm, act = box_face(xi, st.box_lo[w], st.box_hi[w], st.box_kind[w], f)
+            if act == 1 and d < st.h:
+                g -= st.rho0 * st.wall_scale * wall_slice_poly6(d, st.h) * nrm
+    return g
+
+
+@ti.func
+def _density_and_factor(st: ti.template(), i: ti.i32, nb: ti.i32, floor: ti.f32):
+    """Neighbour lists, density (eq. 4, with boundary support as :func:`fluid.forces.density_at`),
+    colour field, and in the same pass over the neighbours alpha_i (B&K 2015, eq. 11) [m^5/kg], the
+    walls' gradient G_i and whether particle i takes part in the divergence solve."""
+    h = st.h
+    xi = st.x[i]
+    stages.neighbour_lists(st, i, xi, nb)
+    rho = st.mass * poly6(0.0, h)
+    s = ti.Vector([0.0, 0.0, 0.0])
+    s2 = 0.0
+    for k in range(st.nbc[i]):
+        r = xi - st.x[st.nbl[i, k]]
+        r2 = r.dot(r)
+        rho += st.mass * poly6(r2, h)
+        g = st.mass * poly6_grad(r, r2, h)
+        s += g
+        s2 += g.dot(g)
+    for k in range(st.bnbc[i]):
+        b = st.bnbl[i, k]
+        r = xi - st.bx[b]
+        r2 = r.dot(r)
+        rho += st.bpsi[b] * poly6(r2, h)
+        s += st.bpsi[b] * poly6_grad(r, r2, h)
+    wf = wall_fraction(st, xi)
+    rho += st.rho0 * wf
+    st.rho[i] = rho
+    if ti.static(st.sigma > 0.0):
+        st.ncol[i] = colour_gradient(st, i, xi)
+    gw = _wall_gradient(st, xi)
+    st.gwall[i] = gw
+    s += gw
+    den = s.dot(s) + s2
+    alpha = 0.0
+    if den > 1e-6:
+        alpha = rho / ti.max(den, floor)
+    st.alpha[i] = alpha
+    neighbours = ti.cast(st.nbc[i] + st.bnbc[i], ti.f32) + LATTICE_NEIGHBOURS * wf
+    st.div_on[i] = ti.cast(neighbours >= MIN_DIVERGENCE_NEIGHBOURS, ti.i32)
+
+
+@ti.func
+def _density_rate(st: ti.template(), i: ti.i32) -> ti.f32:
+    """D rho_i / D t = sum_j m_j (v_i - v_j) . grad W_ij + sum_b psi_b (v_i - v_b) . grad W_ib
+    + G_i . v_i  [kg/m^3/s] (the walls are at rest)."""
+    h = st.h
+    xi = st.x[i]
+    vi = st.v[i]
+    d = st.gwall[i].dot(vi)
+    for k in range(st.nbc[i]):
+        j = st.nbl[i, k]
+        r = xi - st.x[j]
+        d += st.mass * (vi - st.v[j]).dot(_grad(r, h))
+    for k in range(st.bnbc[i]):
+        b = st.bnbl[i, k]
+        r = xi - st.bx[b]
+        d += st.bpsi[b] * (vi - st.bv[b]).dot(_grad(r, h))
+    return d
+
+
+@ti.func
+def _kick(st: ti.template(), i: ti.i32, dt: ti.f32, wscale: ti.f32):
+    """Apply the stiffnesses ``kap`` to particle i's velocity; the boundary part's reaction, times
+    ``wscale`` = (substep weight) / dt, goes to the bodies' wrench (Akinci et al. 2012, eq. 11)."""
+    h = st.h
+    xi = st.x[i]
+    ki = st.kap[i] / st.rho[i]
+    st.ksum[i] += st.kap[i]
+    dv = ti.Vector([0.0, 0.0, 0.0])
+    for k in range(st.nbc[i]):
+        j = st.nbl[i, k]
+        r = xi - st.x[j]
+        dv -= st.mass * (ki + st.kap[j] / st.rho[j]) * _grad(r, h)
+    if ki != 0.0:
+        for k in range(st.bnbc[i]):
+            b = st.bnbl[i, k]
+            r = xi - st.bx[b]
+            a = -st.bpsi[b] * ki * _grad(r, h)
+            dv += a
+            body = st.bbody[b]
+            f_body = -wscale * st.mass * dt * a
+            st.body_force[body] += f_body
+            st.body_torque[body] += (st.bx[b] - st.body_cur[body]).cross(f_body)
+        dv -= ki * st.gwall[i]
+    st.v[i] += dt * dv
+
+
+@ti.func
+def _residual(st: ti.template(), i: ti.i32, dt: ti.f32, density: ti.template()) -> ti.f32:
+    """Error of particle i after the last kick and its next stiffness ``kap``; returns the error as a
+    relative density change over the substep [1] (compression only: an expanding particle is free)."""
+    rate = _density_rate(st, i)
+    e = 0.0
+    if ti.static(density):
+        e = ti.max(st.rho[i] + dt * rate - st.rho0, 0.0)  # predicted compression at the end [kg/m^3]
+        st.kap[i] = e * st.alpha[i] / (dt * dt)
+    else:
+        if st.div_on[i] != 0:
+            e = ti.max(rate, 0.0) * dt  # compression the divergence would cause [kg/m^3]
+        st.kap[i] = e * st.alpha[i] / (dt * dt)
+    return e / st.rho0
+
+
+@ti.data_oriented
+class DFSPHSolver(WCSPHSolver):
+    """DFSPH behind the substep interface of :class:`fluid.wcsph.WCSPHSolver` (shares its grids,
+    density, explicit forces and implicit viscosity; replaces the equation of state by the
+    divergence and constant-density solves)."""
+
+    wcsph = False
+
+    def __init__(
+        self,
+        st: FluidState,
+        viscosity_sweeps: int,
+        spacing: float,
+        tolerance: float,
+        divergence_tolerance: float,
+        min_iter: int,
+        max_iter: int,
+    ):
+        super().__init__(st, viscosity_sweeps)
+        off = lattice_offsets(spacing, st.h)
+        g = st.mass * poly6_grad_np(off, st.h)
+        self.den_floor = DEN_FLOOR * float(np.sum(g * g))  # [kg^2/m^8]
+        self.tolerance = tolerance
+        self.divergence_tolerance = divergence_tolerance
+        self.min_iter = min_iter
+        self.max_iter = max_iter
+
+    @ti.func
+    def _warm(self, n: ti.i32, dt: ti.f32, wscale: ti.f32, slot: ti.i32, density: ti.template()) -> ti.f32:
+        """Warm start from the stored total stiffness of the same solve (``kstore[slot]``, kept as
+        kappa dt^2 so it carries over substeps of another length), then the first residual."""
+        st = self.st
+        ti.loop_config(serialize=st.serial)
+        for i in range(n):
+            st.kap[i] = WARM_START * st.kstore[slot, i] / (dt * dt)
+            st.ksum[i] = 0.0
+        ti.loop_config(serialize=st.serial)
+        for i in range(n):
+            _kick(st, i, dt, wscale)
+        return self._residuals(n, dt, density)
+
+    @ti.func
+    def _residuals(self, n: ti.i32, dt: ti.f32, density: ti.template()) -> ti.f32:
+        st = self.st
+        ti.loop_config(serialize=st.serial)
+        for i in range(n):
+            st.red[3] += _residual(st, i, dt, density)
+        e = st.red[3] / ti.max(n, 1)
+        st.red[3] = 0.0
+        return e
+
+    @ti.kernel
+    def _lists(self, n: ti.i32, nb: ti.i32, dt: ti.f32, tau: ti.f32, wscale: ti.f32) -> ti.f32:
+        """Grids, neighbour lists, density, factor; the divergence solve's warm start and residual."""
+        st = self.st
+        stages.build_grids(st, n, nb, tau)
+        ti.loop_config(serialize=st.serial)
+        for i in range(n):
+            _density_and_factor(st, i, nb, self.den_floor)
+        return self._warm(n, dt, wscale, 0, False)
+
+    @ti.kernel
+    def _iterate(self, n: ti.i32, dt: ti.f32, wscale: ti.f32, density: ti.template()) -> ti.f32:
+        st = self.st
+        ti.loop_config(serialize=st.serial)
+        for i in range(n):
+            _kick(st, i, dt, wscale)
+        return self._residuals(n, dt, density)
+
+    @ti.kernel
+    def _forces(self, n: ti.i32, dt: ti.f32, weight: ti.f32, wscale: ti.f32) -> ti.f32:
+        """Store the divergence solve's stiffness; non-pressure forces and the implicit viscosity
+        sweeps give v*; the density solve's warm start and residual."""
+        st = self.st
+        ti.loop_config(serialize=st.serial)
+        for i in range(n):
+            st.kstore[0, i] = st.ksum[i] * dt * dt
+            a = forces_at(st, i, False, weight, dt)
+            vs = st.v[i] + dt * a
+            st.vstar[i] = vs
+            st.vit[0, i] = vs
+        for sweep in ti.static(range(self.sweeps)):  # a few Jacobi sweeps, not a neighbour loop
+            ti.loop_config(serialize=st.serial)
+            for i in range(n):
+                st.vit[1 - sweep % 2, i] = viscosity_jacobi(st, i, sweep % 2, dt)
+        ti.loop_config(serialize=st.serial)
+        for i in range(n):
+            vi = st.vit[self.sweeps % 2, i]
+            if st.bnbc[i] > 0:
+                viscosity_reaction(st, i, vi, weight)
+            st.v[i] = vi
+        return self._warm(n, dt, wscale, 1, True)
+
+    @ti.kernel
+    def _finish_dfsph(self, n: ti.i32, dt: ti.f32) -> ti.f32:
+        st = self.st
+        ti.loop_config(serialize=st.serial)
+        for i in range(n):
+            st.kstore[1, i] = st.ksum[i] * dt * dt
+            stages.integrate(st, i, dt, ti.Vector([0.0, 0.0, 0.0]), st.rho[i])
+        return stages.finish_substep(st, n)
+
+    def _solve(self, err: float, n: int, dt: float, wscale: float, tol: float, density: bool) -> int:
+        it = 0
+        while it < self.max_iter and (it < self.min_iter or err > tol):
+            err = self._iterate(n, dt, wscale, density)
+            it += 1
+        return it
+
+    def substep(self, n: int, nb: int, dt: float, tau: float, weight: float) -> float:
+        """Advance n particles by dt [s]; returns the max speed [m/s] or -1 - index of a bad particle.
+
+        Each solve iterates to its tolerance (mean relative density error) or the iteration limit.
+        """
+        wscale = weight / dt
+        err = self._lists(n, nb, dt, tau, wscale)
+        it = self._solve(err, n, dt, wscale, self.divergence_tolerance, False)
+        err = self._forces(n, dt, weight, wscale)
+        it += self._solve(err, n, dt, wscale, self.tolerance, True)
+        self.last_iterations += it
+        return self._finish_dfsph(n, dt)
