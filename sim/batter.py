@@ -3,10 +3,10 @@
 Only this module imports ``fluid`` (and so taichi); a flip-only kitchen never loads it. The fluid world
 holds the griddle as a static solid box and the cup as a moving rigid body sampled
 with boundary particles in the cup frame (origin at the inside bottom centre, +z the axis). Every
-command step (60 Hz) the cup's pose and velocity go to the fluid, the fluid steps the command's
-duration (CFL substeps; the cup moves with its velocity inside the step) and its force and torque on
-the cup come back; the kitchen applies them at the cup origin over the next physics steps, so a full
-cup is heavier and sloshing batter pushes it.
+command step (60 Hz) the fluid's cup is given the velocity that takes it to where the pybullet cup
+will be at the end of the step (it never jumps), the fluid steps the command's duration (DFSPH, CFL
+substeps) and its force and torque on the cup come back; the kitchen applies them at the cup origin
+over the next physics steps, so a full cup is heavier and sloshing batter pushes it.
 
 Particles are counted (once per command step) as in the cup (inside its cylinder), on the griddle
 (over the griddle, below ``ON_GRIDDLE_HEIGHT``), spilled (below the griddle top outside it: they are
@@ -15,11 +15,13 @@ removed from the fluid and counted) or in flight (the rest).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from sim.config import KitchenConfig
 from sim.cup import Cup
-from sim.transforms import matrix
+from sim.transforms import conjugate, from_axis_angle, matrix, multiply, normalize, to_rotvec
 
 CUP_WALL_FRICTION = 0.1
 """Scale of the fluid's viscous drag on the cup wall (0 free slip, 1 no-slip)."""
@@ -40,10 +42,25 @@ class Batter:
         import fluid  # taichi is only imported when a kitchen pours
 
         bc, sc, cc = cfg.batter, cfg.scene, cfg.cup
-        kwargs = {"preset": fluid.presets.BATTER, "domain_min": bc.domain_lo, "domain_max": bc.domain_hi}
-        if bc.spacing > 0:
-            kwargs["particle_radius"] = 0.5 * bc.spacing
-        self.world = fluid.FluidWorld(fluid.FluidConfig(**kwargs))
+        spacing = bc.spacing if bc.spacing > 0 else fluid.FluidConfig().spacing
+        cup_points = fluid.sample_cylinder_cup(cc.radius, cc.height, spacing)
+        # Allocated for what the cup holds (the grid's hash table and every array scale with it).
+        capacity = math.ceil(math.pi * cc.radius**2 * bc.fill_height / spacing**3) + 64
+        fcfg = fluid.FluidConfig(
+            preset=fluid.presets.BATTER,
+            particle_radius=0.5 * spacing,
+            solver=fluid.SolverKind(bc.solver),
+            max_dt=bc.max_dt,
+            dfsph_tolerance=bc.tolerance,
+            dfsph_divergence_tolerance=bc.tolerance,
+            pcisph_tolerance=bc.tolerance,
+            domain_min=bc.domain_lo,
+            domain_max=bc.domain_hi,
+            capacity=capacity,
+            boundary_capacity=len(cup_points),
+            max_bodies=1,
+        )
+        self.world = fluid.FluidWorld(fcfg)
         w = self.world
         self.spacing = float(w.spacing)
         self.particle_volume = float(w.particle_volume)
@@ -56,9 +73,8 @@ class Batter:
         # density at the cup's bottom.
         self.cup = cup
         self.cfg = cfg
-        points = fluid.sample_cylinder_cup(cc.radius, cc.height, self.spacing)
         # A glazed cup: batter slips along its wall (the boundary's drag scale; 1 would be no-slip).
-        self.cup_id = w.add_rigid_body("cup", points, friction=CUP_WALL_FRICTION)
+        self.cup_id = w.add_rigid_body("cup", cup_points, friction=CUP_WALL_FRICTION)
         self._sync_cup()
         origin, _ = cup.pose()
         # A full spacing clear of the cup's boundary particles (emit_cylinder keeps centres half a
@@ -66,18 +82,45 @@ class Batter:
         self.initial_particles = w.emit_cylinder(
             origin + np.array([0.0, 0.0, self.spacing]), cc.radius - 0.5 * self.spacing, bc.fill_height
         )
+        w.warm_up()  # compile now, at the kitchen's reset, not in the middle of the first pour
         self.spilled = 0
         self.cooked = 0
         self.sleeping_steps = 0
         self._max_speed = np.inf
         self._wrench: tuple[np.ndarray, np.ndarray] | None = None
 
-    def _sync_cup(self) -> None:
+    def _cup_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The cup's origin (3,) m, quaternion wxyz, origin velocity (3,) m/s and spin (3,) rad/s."""
         origin, q = self.cup.pose()
         v_com, w = self.cup.velocity()
         com = np.array(self.cup.client.getBasePositionAndOrientation(self.cup.body)[0])
-        v_origin = v_com + np.cross(w, origin - com)
-        self.world.set_body_state(self.cup_id, origin, q, v_origin, w)
+        return (
+            origin,
+            np.asarray(q, dtype=float),
+            v_com + np.cross(w, origin - com),
+            np.asarray(w, dtype=float),
+        )
+
+    def _sync_cup(self) -> None:
+        """Place the fluid's cup at the cup's pose (a jump: only at rest, before the first step)."""
+        self.world.set_body_state(self.cup_id, *self._cup_state())
+
+    def _drive_cup(self, dt: float) -> None:
+        """Give the fluid's cup the velocity that takes it from where it is to where the cup will be
+        after dt s (pose moved on by its velocity), so its boundary never jumps.
+
+        Placing it at the cup's pose instead would teleport it by the error of the last step's
+        extrapolation (a grasp jolts the cup by ~1 rad/s within a command: ~2 mm, half a particle
+        spacing, into the batter); the pressure solve would fling the overlapped particles out.
+        """
+        origin, q, v, w = self._cup_state()
+        pos, quat = self.world.body_pose(self.cup_id)
+        spin = float(np.linalg.norm(w))
+        target = normalize(q)
+        if spin * dt > 1e-12:
+            target = multiply(from_axis_angle(w, spin * dt), target)
+        rotvec = to_rotvec(normalize(multiply(target, conjugate(quat))))
+        self.world.set_body_state(self.cup_id, pos, quat, v + (origin - pos) / dt, rotvec / dt)
 
     def step(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Move the cup boundary to the cup's pose, step the fluid ``dt`` s; returns the fluid's force (3,)
@@ -91,7 +134,7 @@ class Batter:
         if resting and self._max_speed < SLEEP_SPEED and self._wrench is not None:
             self.sleeping_steps += 1
             return self._wrench
-        self._sync_cup()
+        self._drive_cup(dt)
         info = self.world.step(dt)
         self._max_speed = float(info.max_speed)
         self._wrench = self.world.body_wrench(self.cup_id)

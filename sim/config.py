@@ -286,8 +286,11 @@ class CupConfig:
 class BatterConfig:
     """The SPH batter (fluid/) as the kitchen uses it."""
 
-    fill_height: float = 0.02  # m, batter depth in the cup at reset (~60 mL: one pancake)
+    fill_height: float = 0.028  # m, batter depth in the cup at reset (~90 mL of cup, ~1080 particles)
     spacing: float = 0.0  # m, particle spacing; 0 takes the fluid preset's
+    solver: str = "dfsph"  # fluid.SolverKind: "dfsph" (real time), "pcisph" or "wcsph" (the paper's)
+    max_dt: float = 1.0 / 120.0  # s, largest fluid substep (the CFL rule shortens it when batter moves)
+    tolerance: float = 0.002  # mean relative compression the DFSPH/PCISPH solve leaves per substep
     domain_lo: tuple[float, float, float] = (-0.5, -0.46, -0.06)  # m, fluid domain lower corner (covers the
     domain_hi: tuple[float, float, float] = (0.5, 0.3, 0.5)  # m, upper corner; hand workspace, cup included)
     density: float = 1050.0  # kg/m^3, batter rest density (volume from particle mass)
@@ -295,6 +298,10 @@ class BatterConfig:
     def __post_init__(self) -> None:
         _positive("fill_height", self.fill_height)
         _nonneg("spacing", self.spacing)
+        _positive("max_dt", self.max_dt)
+        _positive("tolerance", self.tolerance)
+        if self.solver not in ("dfsph", "pcisph", "wcsph"):
+            raise ValueError(f"solver: must be 'dfsph', 'pcisph' or 'wcsph', got {self.solver!r}")
         _vec("domain_lo", self.domain_lo, 3)
         _vec("domain_hi", self.domain_hi, 3)
         _positive("density", self.density)
