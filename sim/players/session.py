@@ -1,4 +1,5 @@
-"""One scripted episode end to end: a kitchen, a scripted player, the recorder, a sink."""
+"""One scripted episode end to end: a kitchen, a scripted player, the recorder, a sink; or just the
+commands a scripted player streams, for a client that plays them to a server."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import numpy as np
 
 from sim.config import KitchenConfig, default_config
 from sim.episode import EpisodeMeta, EpisodeSink, PhaseResult
-from sim.kitchen import Kitchen
+from sim.kitchen import Command, Kitchen
 from sim.players.scripted import ScriptedPlayer
 from sim.players.styles import get_style
 from sim.recorder import Recorder
@@ -61,3 +62,29 @@ def play_scripted_episode(
     finally:
         kitchen.close()
     return recorder.meta, results
+
+
+def scripted_commands(
+    phase: str, style: str, seed: int, config: KitchenConfig | None = None
+) -> list[Command]:
+    """The 60 Hz commands of a scripted player of ``style``, played closed-loop on a local kitchen
+    (seed ``seed`` for both kitchen and player) until the player is done or the episode ends.
+
+    A client that streams them to a game session of the same phase and seed replays the episode,
+    up to the timing of the network and of the server's ticks.
+    """
+    cfg = config or default_config(phase)
+    kitchen = Kitchen(cfg)
+    try:
+        state = kitchen.reset(seed)
+        player = ScriptedPlayer(cfg, get_style(style), seed)
+        commands: list[Command] = []
+        while len(commands) < MAX_COMMANDS and (command := player.act(state)) is not None:
+            commands.append(command)
+            result = kitchen.step(command)
+            state = result.state
+            if result.done:
+                break
+    finally:
+        kitchen.close()
+    return commands
