@@ -36,10 +36,8 @@ import websockets
 from prometheus_client.parser import text_string_to_metric_families
 
 from server.protocol import PROTOCOL_VERSION
-from sim.config import default_config
-from sim.kitchen import Command, Kitchen
-from sim.players.scripted import ScriptedPlayer
-from sim.players.styles import get_style
+from sim.kitchen import Command
+from sim.players.session import scripted_commands
 
 SEED = 3
 
@@ -91,22 +89,6 @@ class Server:
     def metrics(self) -> dict:
         text = httpx.get(f"{self.base}/metrics", timeout=10).text
         return {f.name: f for f in text_string_to_metric_families(text)}
-
-
-def scripted_flip() -> list[Command]:
-    cfg = default_config("flip")
-    kitchen = Kitchen(cfg)
-    state = kitchen.reset(SEED)
-    player = ScriptedPlayer(cfg, get_style("steady"), SEED)
-    commands = []
-    while (command := player.act(state)) is not None:
-        commands.append(command)
-        result = kitchen.step(command)
-        state = result.state
-        if result.done:
-            break
-    kitchen.close()
-    return commands
 
 
 def _pose(seq: int, c: Command) -> str:
@@ -257,7 +239,7 @@ def main() -> None:
     parser.add_argument("--steps-per-command", type=int, nargs="+", default=[4, 1], choices=[1, 2, 4])
     parser.add_argument("--skip-capacity", action="store_true")
     args = parser.parse_args()
-    commands = scripted_flip()
+    commands = scripted_commands("flip", "steady", SEED)
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at start\n")
     print("## Latency (one flipping session, a controller at 60 Hz and a spectator)\n")
     print(

@@ -7,7 +7,8 @@ which receives state, events, alerts and the outcome, and whose control messages
 ``not_authorised``. While a controller is connected a second ``hello`` with the token is refused
 (``controller_taken``, close code 1013 "try again later"): the seat stays with the player who has
 it, and a player whose connection dropped gets it back by reconnecting with the token, resuming
-the same session and episode.
+the same session and episode. A connection that joins mid-episode first gets the episode's events,
+alerts and outcome so far, after its ``welcome``.
 
 Every bad message is answered by an ``error`` and the connection goes on: malformed JSON, an
 unknown type, wrong field types, non-finite numbers, a zero quaternion, messages over
@@ -215,7 +216,7 @@ async def session_socket(websocket: WebSocket, session_id: str) -> None:
         if session.ended:
             await conn.refuse(ErrorCode.SESSION_ENDED, "the session has ended", CLOSE_POLICY)
             return
-        session.subscribers.add(conn.queue)
+        session.subscribe(conn.queue)  # the episode so far, then everything new, after the welcome
         await conn.send_now(
             Welcome(
                 session_id=session.id,

@@ -48,6 +48,11 @@ START_TIMEOUT_S = 120.0
 CLIENT_QUEUE = 256
 """Messages queued per connection; a client that falls this far behind loses the newest ones."""
 
+REPLAYED = 200
+"""A connection that joins mid-episode first gets up to this many of the episode's earlier messages."""
+_KEPT = frozenset({"event", "alert", "outcome"})
+"""Messages kept for late joiners (states are not: the next one supersedes them)."""
+
 CLOSE = "close"
 """The kind of the last item a connection's queue gets: the session is over, close the socket."""
 
@@ -95,6 +100,7 @@ class Session:
     ready: bool = False
     controller: object | None = None
     subscribers: set[asyncio.Queue] = field(default_factory=set)
+    history: list[tuple[str, str]] = field(default_factory=list)
     stop_reason: str | None = None
     failure: str | None = None
     ended: bool = False
@@ -139,6 +145,14 @@ class Session:
                     continue
                 queue.get_nowait()
             queue.put_nowait((kind, text))
+
+    def subscribe(self, queue: asyncio.Queue) -> None:
+        """Add a connection's queue: it gets the episode's events, alerts and outcome so far (the
+        newest :data:`REPLAYED` of them), then everything broadcast from now on."""
+        for item in self.history[-REPLAYED:]:
+            if not queue.full():
+                queue.put_nowait(item)
+        self.subscribers.add(queue)
 
     def public(self) -> dict[str, Any]:
         """What spectators may know of the session (no token)."""
@@ -339,6 +353,8 @@ class SessionManager:
             message_type, text = payload
             if message_type == "alert":
                 self.metrics.alerts.labels(json.loads(text)["segment"]).inc()
+            if message_type in _KEPT:
+                session.history.append((message_type, text))
             session.broadcast(message_type, text)
         elif kind == "stats":
             for lag in payload["tick_lag_s"]:
@@ -348,6 +364,7 @@ class SessionManager:
             if payload["playing"]:
                 self.metrics.session_rtf.labels(session.id).set(payload["rtf"])
         elif kind == "episode":
+            session.history = []
             session.episode_id = payload["episode_id"]
             session.seed = payload["seed"]
         elif kind == "ready":

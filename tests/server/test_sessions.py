@@ -26,11 +26,8 @@ from websockets.sync.client import ClientConnection, connect
 from server.protocol import PROTOCOL_VERSION
 from server.store import Store
 from server.store.tables import EpisodeRow
-from sim.config import default_config
 from sim.episode import EpisodeStatus
-from sim.kitchen import Command, Kitchen
-from sim.players.scripted import ScriptedPlayer
-from sim.players.styles import get_style
+from sim.players.session import scripted_commands
 
 SEED = 3
 SERVER_ENV = {"PANCAKE_VIEWER_ENABLED": "0"}
@@ -84,25 +81,6 @@ def _until_seq(ws: ClientConnection, seq: int) -> dict:
     return state
 
 
-def _scripted_flip(seed: int) -> list[Command]:
-    """The commands of a scripted flip, played closed-loop on a local kitchen of the same seed."""
-    cfg = default_config("flip")
-    kitchen = Kitchen(cfg)
-    try:
-        state = kitchen.reset(seed)
-        player = ScriptedPlayer(cfg, get_style("steady"), seed)
-        commands = []
-        while (command := player.act(state)) is not None:
-            commands.append(command)
-            result = kitchen.step(command)
-            state = result.state
-            if result.done:
-                break
-    finally:
-        kitchen.close()
-    return commands
-
-
 class _Collector(threading.Thread):
     """Reads a connection's messages in the background until it closes or an outcome arrives."""
 
@@ -133,7 +111,7 @@ def server(tmp_path_factory):
 
 
 def test_a_scripted_flip_streamed_at_60_hz_is_played_judged_recorded_and_watched(server):
-    commands = _scripted_flip(SEED)
+    commands = scripted_commands("flip", "steady", SEED)
     created = _create(server.base_url, seed=SEED)
     url = server.ws_base_url + created["ws_url"]
     with connect(url) as controller, connect(url) as spectator:
@@ -157,6 +135,9 @@ def test_a_scripted_flip_streamed_at_60_hz_is_played_judged_recorded_and_watched
             controller.send(json.dumps({"type": "reset"}))
             player.join(timeout=TIMEOUT_S)
         watcher.join(timeout=TIMEOUT_S)
+    assert player.of("outcome"), (
+        f"no outcome; the controller got {[m['type'] for m in player.messages][-20:]}"
+    )
     outcome = player.of("outcome")[0]
     assert outcome["episode_id"] == created["episode_id"]
     assert set(outcome["results"]) == {"flip"}
@@ -164,8 +145,10 @@ def test_a_scripted_flip_streamed_at_60_hz_is_played_judged_recorded_and_watched
     states = player.of("state")
     assert len(states) > 100 and states[-1]["last_seq"] is not None
     kinds = [m["kind"] for m in player.of("event")]
-    assert kinds[0] == "episode_started" and "spatula_grasped" in kinds and kinds[-1] == "episode_ended"
-    assert [m["kind"] for m in watcher.of("event")] == kinds  # the spectator saw the same events
+    assert kinds[0] == "episode_started" and "spatula_grasped" in kinds and kinds[-1] == "episode_ended", (
+        kinds
+    )
+    assert [m["kind"] for m in watcher.of("event")] == kinds, "the spectator saw other events"
     assert watcher.of("outcome") == [outcome]
     with _store(server.data_dir) as store:
         episode = store.load_episode(created["episode_id"])
@@ -256,6 +239,9 @@ def test_tokens_roles_a_second_controller_and_reconnection(server):
         assert outcome["episode_id"] == created["episode_id"]
         assert outcome["status"] == "aborted" and outcome["reason"] == "reset by the player"
         assert _next(again, "event")["kind"] == "episode_started"
+        with connect(url) as late:  # a spectator joining mid-episode gets the episode so far
+            assert _hello(late)["role"] == "spectator"
+            assert json.loads(late.recv(timeout=TIMEOUT_S))["kind"] == "episode_started"
     shown = httpx.get(f"{server.base_url}/api/sessions/{created['session_id']}").json()
     assert shown["episode_id"] != created["episode_id"]
     assert "token" not in shown
