@@ -87,6 +87,7 @@ def state_training_set(
     if stride < 1:
         raise ValueError(f"stride: must be >= 1, got {stride}")
     xs, ys, ws, gs, ss = [], [], [], [], []
+    ok_gamma: list[np.ndarray] = []  # success frames' posteriors of the state
     for i, (f, bad, g) in enumerate(zip(features, failed, groups, strict=True)):
         f = f[::stride]
         if bad:
@@ -95,6 +96,8 @@ def state_training_set(
             f, w = f[keep], w[keep]
         else:
             w = np.ones(f.shape[0])
+            if state is not None:
+                ok_gamma.append(gammas[i][::stride, state])
         xs.append(f)
         ys.append(np.full(f.shape[0], int(bad), dtype=np.int64))
         ws.append(w)
@@ -102,13 +105,14 @@ def state_training_set(
         ss.append(np.full(f.shape[0], i, dtype=np.int64))
     X, y, w, grp = np.concatenate(xs), np.concatenate(ys), np.concatenate(ws), np.concatenate(gs)
     w_fail, w_ok = w[y == 1].sum(), w[y == 0].sum()
-    if w_fail <= 0 or w_ok <= 0:
+    w_ok_state = w_ok if state is None else sum(float(r.sum()) for r in ok_gamma)
+    if w_fail <= 0 or w_ok <= 0 or w_ok_state <= 0:
         where = "anywhere" if state is None else f"in state {state}"
         raise ValueError(
             f"state training set: need failure and success frames {where}, got weights "
-            f"failure={w_fail:.3g}, success={w_ok:.3g}"
+            f"failure={w_fail:.3g}, success={w_ok:.3g} (in the state: {w_ok_state:.3g})"
         )
-    w = np.where(y == 1, w * (w_ok / w_fail), w)
+    w = np.where(y == 1, w * (w_ok_state / w_fail), w)
     w = w * (w.size / w.sum())
     return StateTrainingSet(X, y, w, grp, np.concatenate(ss))
 

@@ -1,24 +1,29 @@
 """Training the task outcome predictor of one segment kind (paper, section IV).
 
 :class:`OutcomePredictor` chains the stages: causal features, standardisation, the left-to-right
-HMM on the successes, Viterbi alignment and posteriors of every segment, per-state separability and
-the choice of states, the weighted detectors per chosen state, and the online detector's free
-parameters chosen by grouped cross-validation:
+HMM on the successes, Viterbi alignment and posteriors of every segment, per-state separability,
+weighted detectors per candidate state, and the online detector's free parameters chosen by grouped
+cross-validation:
 
-* ``acc_i``: each detector's weighted accuracy on held-out groups;
-* the time anchor (``"end"`` is eq. 8), ``sigma`` (a multiple of the mean expected state duration)
-  and the threshold: each segment gets out-of-fold votes (its group's detectors were trained on the
-  other groups), eq. 10 turns them into scores, and the combination with the best balanced accuracy
-  of "the score ever exceeds the threshold" over the training segments wins.
+* ``acc_i``: each detector's class-balanced weighted accuracy on held-out groups;
+* the states, the time anchor (``"end"`` is eq. 8), ``sigma`` (a multiple of the mean expected state
+  duration) and the threshold: each segment gets out-of-fold votes (its group's detectors were
+  trained on the other groups), eq. 10 turns them into scores, and the combination with the best
+  balanced accuracy of "the score ever exceeds the threshold" over the training segments wins. The
+  candidate states are the non-absorbing ones whose separability reaches ``min_separability`` (the
+  automatic Fig. 4 look); the paper then picks "early states with high scattering" by eye, here
+  every set of at most ``max_states`` candidates is scored by what the detector is for.
 
-The scaler, the HMM, the chosen states and the tree's pruning strength are fitted once on the full
-training set and shared by the inner folds (they use no held-out labels except the states' choice,
-a mild optimism the outer evaluation does not share: :mod:`predictor.evaluation` refits everything
-per outer fold).
+Failed segments teach the separability and the detectors only their frames before the failure event
+(``learn_until_failure``), so the detectors learn what precedes a failure rather than what it looks
+like once it happened. The scaler, the HMM, the candidate states and the tree's pruning strength are
+fitted once on the full training set and shared by the inner folds (a mild optimism the outer
+evaluation does not share: :mod:`predictor.evaluation` refits everything per outer fold).
 """
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 
 import numpy as np
@@ -95,7 +100,8 @@ class OutcomePredictor(BaseEstimator):
     n_states : HMM states (paper: 5). n_iter, min_covar : Baum-Welch iterations, variance floor.
     window, polyorder : causal Savitzky-Golay filter of the features (frames, degree).
     detector_kinds : detector kinds per chosen state (subset of ``("tree", "nb", "forest")``).
-    max_states, min_separability : how many states get detectors, and the separability they need.
+    max_states, min_separability : at most how many states get detectors, and the separability a
+        state needs to be a candidate (the set is chosen by inner grouped CV).
     gamma_floor : failure frames with a smaller posterior of the state are left out.
     use_hmm : False gives the baseline without alignment: detectors on all failure frames, no time prior.
     vote : ``"hard"`` (0/1, the paper's) or ``"soft"`` (failure probability) per detector.
@@ -103,8 +109,13 @@ class OutcomePredictor(BaseEstimator):
     cv_splits : grouped folds for every inner choice. frame_stride : keep every n-th training frame.
     tree_min_leaf_fraction, forest_n_estimators, forest_max_depth : detector sizes.
     random_state : seed of the forests.
+    learn_until_failure : failed segments teach the separability and the detectors only their frames
+        before the failure event (``SegmentRecord.failure_frame``: the pancake leaving the griddle).
+        The frames after it show the failure's consequence, not its cause: detectors trained on them
+        fire once the failure is visible, after the fact, and the states after the event look
+        separable for the same reason. Successes always contribute every frame.
 
-    Fitted attributes end in ``_``: ``scaler_``, ``hmm_``, ``separability_``, ``states_``,
+    Fitted attributes end in ``_``: ``scaler_``, ``hmm_``, ``separability_``, ``states_`` (chosen),
     ``detectors_`` (list of ``(state, kind, estimator)``), ``acc_``, ``anchor_``, ``sigma_`` (frames),
     ``mu_`` (frames), ``threshold_``, ``cv_grid_``, ``cv_balanced_accuracy_``, ``train_ids_``,
     ``phase_``, ``rate_hz_``.
@@ -119,7 +130,7 @@ class OutcomePredictor(BaseEstimator):
         polyorder: int = 2,
         detector_kinds: tuple[str, ...] = DETECTOR_KINDS,
         max_states: int = 3,
-        min_separability: float = 0.3,
+        min_separability: float = 0.1,
         gamma_floor: float = 1e-3,
         use_hmm: bool = True,
         vote: str = "hard",
@@ -131,6 +142,7 @@ class OutcomePredictor(BaseEstimator):
         forest_n_estimators: int = 12,
         forest_max_depth: int = 10,
         random_state: int = 0,
+        learn_until_failure: bool = True,
     ) -> None:
         self.n_states = n_states
         self.n_iter = n_iter
@@ -151,6 +163,7 @@ class OutcomePredictor(BaseEstimator):
         self.forest_n_estimators = forest_n_estimators
         self.forest_max_depth = forest_max_depth
         self.random_state = random_state
+        self.learn_until_failure = learn_until_failure
 
     # --- validation -------------------------------------------------------------------------------
 
@@ -181,6 +194,12 @@ class OutcomePredictor(BaseEstimator):
             )
         return segment_features(segment.pos, segment.euler, segment.rate_hz, self.window, self.polyorder)
 
+    def _learning_frames(self, segment: SegmentRecord) -> int:
+        """How many of the segment's first frames the separability and the detectors learn from."""
+        if self.learn_until_failure and segment.failed and segment.failure_frame is not None:
+            return max(0, min(segment.n_frames, segment.failure_frame))
+        return segment.n_frames
+
     def features(self, segment: SegmentRecord) -> np.ndarray:
         """Standardised features ``(n, 18)`` of one segment."""
         check_is_fitted(self, "scaler_")
@@ -200,20 +219,23 @@ class OutcomePredictor(BaseEstimator):
         self.phase_ = segments[0].phase.value
         self.rate_hz_ = segments[0].rate_hz
         self.train_ids_ = [s.episode_id for s in segments]
+        cut = [self._learning_frames(s) for s in segments]
+        learn = [f[:c] for f, c in zip(feats, cut, strict=True)]
 
         if self.use_hmm:
             ok = [f for f, bad in zip(feats, failed, strict=True) if not bad]
             self.hmm_ = LeftRightHMM(self.n_states, self.n_iter, min_covar=self.min_covar).fit(
                 np.concatenate(ok), np.array([f.shape[0] for f in ok])
             )
-            gammas = [self.hmm_.posteriors(f) for f in feats]
-            paths = [self.hmm_.align(f) for f in feats]
-            self.separability_: Separability | None = state_separability(feats, paths, failed, self.n_states)
-            self.states_: tuple[int | None, ...] = choose_states(
-                self.separability_.scores, self.max_states, self.min_separability
+            # Alignment and posteriors see the whole segment; learning sees only its causal part.
+            gammas = [g[:c] for g, c in zip((self.hmm_.posteriors(f) for f in feats), cut, strict=True)]
+            paths = [p[:c] for p, c in zip((self.hmm_.align(f) for f in feats), cut, strict=True)]
+            self.separability_: Separability | None = state_separability(learn, paths, failed, self.n_states)
+            candidates: tuple[int | None, ...] = choose_states(
+                self.separability_.scores, self.n_states - 1, self.min_separability
             )
         else:
-            self.hmm_, self.separability_, gammas, self.states_ = None, None, None, (None,)
+            self.hmm_, self.separability_, gammas, candidates = None, None, None, (None,)
 
         params = DetectorParams(
             tree_min_leaf_fraction=self.tree_min_leaf_fraction,
@@ -222,10 +244,10 @@ class OutcomePredictor(BaseEstimator):
             random_state=self.random_state,
         )
         seg_folds = group_folds(groups, self.cv_splits)
-        units = []  # (state, kind, unfitted estimator, training set)
-        for state in self.states_:
+        units = []  # (state, kind, unfitted estimator, training set, frame folds)
+        for state in candidates:
             data = state_training_set(
-                feats, gammas, failed, groups, state, self.gamma_floor, self.frame_stride
+                learn, gammas, failed, groups, state, self.gamma_floor, self.frame_stride
             )
             frame_folds = [
                 (np.flatnonzero(np.isin(data.segment, tr)), np.flatnonzero(np.isin(data.segment, te)))
@@ -237,27 +259,33 @@ class OutcomePredictor(BaseEstimator):
 
         n_det = len(units)
         oof_votes = [np.zeros((f.shape[0], n_det)) for f in feats]
-        right, total = np.zeros(n_det), np.zeros(n_det)
+        right, total = np.zeros((n_det, 2)), np.zeros((n_det, 2))
         for fold, (_, test_segs) in enumerate(seg_folds):
             for j, (_, _, est, data, frame_folds) in enumerate(units):
                 train_idx, test_idx = frame_folds[fold]
                 if len(np.unique(data.y[train_idx])) < 2:
                     continue
                 fitted = clone(est).fit(data.X[train_idx], data.y[train_idx], sample_weight=data.w[train_idx])
-                pred = fitted.predict(data.X[test_idx])
-                w = data.w[test_idx]
-                right[j] += w[pred == data.y[test_idx]].sum()
-                total[j] += w.sum()
+                hit = fitted.predict(data.X[test_idx]) == data.y[test_idx]
+                w, y = data.w[test_idx], data.y[test_idx]
+                for label in (0, 1):
+                    right[j, label] += w[hit & (y == label)].sum()
+                    total[j, label] += w[y == label].sum()
                 for i in test_segs:
                     oof_votes[i][:, j] = self._votes_of(fitted, feats[i])
-        with np.errstate(invalid="ignore"):
-            acc = np.where(total > 0, right / np.maximum(total, 1e-300), 0.5)
-        self.acc_ = np.maximum(acc, 1e-3)
+        # acc_i: the detector's class-balanced accuracy on held-out groups (a class no held-out
+        # group showed counts as chance), so the many success frames do not hide missed failures.
+        with np.errstate(invalid="ignore", divide="ignore"):
+            per_class = np.where(total > 0, right / np.maximum(total, 1e-300), 0.5)
+        acc = np.maximum(per_class.mean(axis=1), 1e-3)
+        chosen = self._choose_time_prior(oof_votes, failed, [u[0] for u in units], acc)
+        self.states_ = tuple(dict.fromkeys(units[j][0] for j in chosen))
+        self.acc_ = acc[chosen]
         self.detectors_ = [
             (state, kind, clone(est).fit(data.X, data.y, sample_weight=data.w))
-            for state, kind, est, data, _ in units
+            for state, kind, est, data, _ in (units[j] for j in chosen)
         ]
-        self._choose_time_prior(oof_votes, failed)
+        self.mu_ = self._mu_for(self.anchor_)
         return self
 
     def _votes_of(self, estimator, X: np.ndarray) -> np.ndarray:
@@ -265,33 +293,70 @@ class OutcomePredictor(BaseEstimator):
             return estimator.predict(X).astype(np.float64)
         return estimator.predict_proba(X)[:, 1]
 
-    def _choose_time_prior(self, oof_votes: list[np.ndarray], failed: np.ndarray) -> None:
+    def _state_subsets(self, unit_states: list[int | None]) -> list[tuple[int | None, ...]]:
+        """The candidate state sets: every non-empty set of at most ``max_states`` candidate states."""
+        states = list(dict.fromkeys(unit_states))
+        if self.hmm_ is None:
+            return [tuple(states)]
+        return [
+            combo
+            for size in range(1, min(self.max_states, len(states)) + 1)
+            for combo in itertools.combinations(states, size)
+        ]
+
+    def _choose_time_prior(
+        self,
+        oof_votes: list[np.ndarray],
+        failed: np.ndarray,
+        unit_states: list[int | None],
+        acc: np.ndarray,
+    ) -> np.ndarray:
+        """Choose the states, anchor, sigma and threshold with the best inner-CV balanced accuracy
+        of eq. 10 on the out-of-fold votes; returns the indices of the chosen detectors (units).
+
+        The first best wins: smaller state sets and the grid's earlier entries on ties."""
         grid = []
         if self.hmm_ is None:
-            candidates = [(None, 1.0)]
+            priors = [(None, 1.0)]
         else:
-            durations = self.hmm_.expected_durations_[:-1]
-            base = float(np.mean(durations))
-            candidates = [(a, f * base) for a in self.anchors for f in self.sigma_factors]
+            base = float(np.mean(self.hmm_.expected_durations_[:-1]))
+            priors = [(a, f * base) for a in self.anchors for f in self.sigma_factors]
+        unit_states_arr = np.array([-1 if s is None else s for s in unit_states])
         best = None
-        for anchor, sigma in candidates:
-            mu = self._mu_for(anchor)
-            maxima = np.array(
-                [eq10_scores(v, self.acc_, mu, sigma, self.hmm_ is not None).max() for v in oof_votes]
-            )
-            th, bal = best_threshold(maxima, failed)
-            grid.append({"anchor": anchor, "sigma": sigma, "threshold": th, "balanced_accuracy": bal})
-            if best is None or bal > best[3]:
-                best = (anchor, sigma, th, bal)
+        for subset in self._state_subsets(unit_states):
+            cols = np.flatnonzero(np.isin(unit_states_arr, [-1 if s is None else s for s in subset]))
+            for anchor, sigma in priors:
+                mu = self._anchor_times(anchor, [unit_states[j] for j in cols])
+                maxima = np.array(
+                    [
+                        eq10_scores(v[:, cols], acc[cols], mu, sigma, self.hmm_ is not None).max()
+                        for v in oof_votes
+                    ]
+                )
+                th, bal = best_threshold(maxima, failed)
+                grid.append(
+                    {
+                        "states": [None if s is None else int(s) for s in subset],
+                        "anchor": anchor,
+                        "sigma": sigma,
+                        "threshold": th,
+                        "balanced_accuracy": bal,
+                    }
+                )
+                if best is None or bal > best[4]:
+                    best = (cols, anchor, sigma, th, bal)
         self.cv_grid_ = grid
-        self.anchor_, self.sigma_, self.threshold_, self.cv_balanced_accuracy_ = best
-        self.mu_ = self._mu_for(self.anchor_)
+        cols, self.anchor_, self.sigma_, self.threshold_, self.cv_balanced_accuracy_ = best
+        return cols
+
+    def _anchor_times(self, anchor: str | None, states: Sequence[int | None]) -> np.ndarray:
+        if self.hmm_ is None or anchor is None:
+            return np.zeros(len(states))
+        times = self.hmm_.anchors(anchor)
+        return np.array([times[state] for state in states])
 
     def _mu_for(self, anchor: str | None) -> np.ndarray:
-        if self.hmm_ is None or anchor is None:
-            return np.zeros(len(self.detector_kinds))
-        times = self.hmm_.anchors(anchor)
-        return np.array([times[state] for state in self.states_ for _ in self.detector_kinds])
+        return self._anchor_times(anchor, [state for state, _, _ in self.detectors_])
 
     # --- prediction -------------------------------------------------------------------------------
 

@@ -57,10 +57,16 @@ def test_state_training_set_balances_gamma_weighted_failures(fitted, flip_segmen
     feats = [fitted.features(s) for s in flip_segments]
     gammas = [fitted.hmm_.posteriors(f) for f in feats]
     failed = [s.failed for s in flip_segments]
-    data = state_training_set(feats, gammas, failed, [s.group for s in flip_segments], fitted.states_[0])
-    assert data.w[data.y == 1].sum() == pytest.approx(data.w[data.y == 0].sum())
+    state = fitted.states_[0]
+    data = state_training_set(feats, gammas, failed, [s.group for s in flip_segments], state)
+    # the failures weigh as much as the success frames *of the state*: where the two classes overlap
+    # in the state, neither wins by the other's frames elsewhere in the segment
+    ok_mass = sum(g[:, state].sum() for g, bad in zip(gammas, failed, strict=True) if not bad)
     n_ok_frames = sum(f.shape[0] for f, bad in zip(feats, failed, strict=True) if not bad)
     assert (data.y == 0).sum() == n_ok_frames
+    ok_weight = data.w[data.y == 0].sum()
+    assert data.w[data.y == 1].sum() / ok_weight == pytest.approx(ok_mass / n_ok_frames)
+    np.testing.assert_allclose(data.w[data.y == 0], ok_weight / n_ok_frames)
     with pytest.raises(ValueError, match="need failure and success frames"):
         state_training_set(feats[:1], gammas[:1], [False], ["a"], 0)
 
@@ -123,3 +129,41 @@ def test_best_threshold_maximises_balanced_accuracy():
     assert 0.2 < th < 0.8 and bal == 1.0
     th, bal = best_threshold(np.array([0.0, 0.0, 0.0]), np.array([0, 1, 0], bool))
     assert bal == 0.5
+
+
+def test_failures_teach_only_their_frames_before_the_failure_event(fitted, flip_segments):
+    """The fitted model's separability counts a failed segment in a state only when Viterbi put one
+    of its frames before the failure event there; learning from every frame counts more."""
+    feats = [fitted.features(s) for s in flip_segments]
+    paths = [fitted.hmm_.align(f) for f in feats]
+    failed = [s for s, f in zip(flip_segments, paths, strict=True) if s.failed]
+    before = [
+        sum(
+            int((p[: s.failure_frame] == state).any())
+            for s, p in zip(flip_segments, paths, strict=True)
+            if s.failed
+        )
+        for state in range(fitted.n_states)
+    ]
+    anywhere = [
+        sum(int((p == state).any()) for s, p in zip(flip_segments, paths, strict=True) if s.failed)
+        for state in range(fitted.n_states)
+    ]
+    assert failed and all(0 < s.failure_frame < s.n_frames for s in failed)
+    assert fitted.separability_.n_failed_segments.tolist() == before
+    assert sum(before) < sum(anywhere), "the synthetic failures must visit states after their failure"
+
+
+def test_states_anchor_sigma_and_threshold_are_the_inner_cv_best(fitted):
+    grid = fitted.cv_grid_
+    best = max(grid, key=lambda g: g["balanced_accuracy"])
+    assert fitted.cv_balanced_accuracy_ == best["balanced_accuracy"]
+    chosen = next(g for g in grid if g["balanced_accuracy"] == best["balanced_accuracy"])
+    assert tuple(chosen["states"]) == fitted.states_
+    assert (chosen["anchor"], chosen["sigma"], chosen["threshold"]) == (
+        fitted.anchor_,
+        fitted.sigma_,
+        fitted.threshold_,
+    )
+    assert {len(g["states"]) for g in grid} <= set(range(1, fitted.max_states + 1))
+    assert len(fitted.acc_) == len(fitted.detectors_) == len(fitted.mu_)
