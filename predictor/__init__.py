@@ -2,6 +2,7 @@
 
 from predictor.alignment import ANCHORS, LeftRightHMM
 from predictor.baselines import OracleBaseline, PrefixLikelihoodBaseline
+from predictor.defaults import ALERTING_FLIP, DEFAULT_MODEL_COMMANDS, default_model_path
 from predictor.detectors import DETECTOR_KINDS, DetectorParams, state_training_set
 from predictor.evaluation import PAPER_TABLE_I, Evaluation, MethodResult, cross_validate, metrics
 from predictor.fast_trees import FastForest, FastGaussianNB, FastTree, fast_evaluator
@@ -19,7 +20,9 @@ from predictor.separability import Separability, choose_states, state_separabili
 from predictor.training import OutcomePredictor
 
 __all__ = [
+    "ALERTING_FLIP",
     "ANCHORS",
+    "DEFAULT_MODEL_COMMANDS",
     "DETECTOR_KINDS",
     "FAILURE_EVENTS",
     "FEATURE_NAMES",
@@ -42,6 +45,7 @@ __all__ = [
     "causal_savgol_coefficients",
     "choose_states",
     "cross_validate",
+    "default_model_path",
     "eq10_scores",
     "extract_segments",
     "fast_evaluator",

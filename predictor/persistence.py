@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from predictor.defaults import default_model_path, packaged_model_file
 from predictor.fast_trees import FastForest, FastGaussianNB
 from predictor.online import DetectorSpec
 from predictor.training import OutcomePredictor
@@ -111,11 +112,19 @@ def _evaluator(kind: str, arrays: dict[str, np.ndarray]) -> FastForest | FastGau
     raise ValueError(f"unknown detector kind {kind!r} in the model file")
 
 
-def load_detector(path: Path) -> DetectorSpec:
-    """Read a model file written by :func:`save_model` into a servable :class:`DetectorSpec`.
+def load_detector(path: Path | str | None = None, segment: str = "flip") -> DetectorSpec:
+    """Read a model file written by :func:`save_model` into a servable :class:`DetectorSpec`;
+    without ``path``, the packaged default model of ``segment`` (:func:`default_model_path`).
 
     Raises ``FileNotFoundError`` for a missing file and ``ValueError`` for a file of another format.
     """
+    if path is None:
+        path = default_model_path(segment)
+        if path is None:
+            raise FileNotFoundError(
+                f"the package ships no default {segment} model ({packaged_model_file(segment)}); "
+                "train one with: pancake train --dataset NAME --phase " + segment
+            )
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such model file (make one with: pancake train --dataset NAME)")

@@ -1,0 +1,48 @@
+"""The default models shipped with the package, and how they are made.
+
+The game's server loads ``settings.model_dir`` first, then the packaged default of the segment
+(:func:`default_model_path`): ``predictor/models/<segment>.npz``, a model file of
+:mod:`predictor.persistence` (plain arrays, no pickle) whose model card names its training episodes,
+metrics and software versions. The flip's default is made, from the repository root, by
+:data:`DEFAULT_MODEL_COMMANDS` (the episodes are fully determined by the dataset seed, so the same
+commands give the same episodes and the same model). The pour ships no default yet: a pour set large
+enough to train on is out of reach at today's fluid speed.
+
+:data:`ALERTING_FLIP` names a scripted flip, ``(style, seed)`` for
+:func:`sim.players.session.play_scripted_episode`, that the physics judges as a failure (the pancake
+leaves the griddle) and that the default flip model alerts on *before* it does, frame by frame
+through :meth:`predictor.online.DetectorSpec.new_session`: a deterministic failing flip for the
+server's tests. ``tests/predictor/test_default_model.py`` asserts exactly that on the packaged
+model, so a retrained model (or changed physics) that loses it is caught.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+SEGMENTS = ("pour", "flip")
+"""The segment kinds a model is trained for (one model each)."""
+
+DEFAULT_MODEL_COMMANDS = (
+    "pancake generate --phase flip --seed 1 --dataset flip-large --episodes 320 --workers 2",
+    "pancake train --dataset flip-large --phase flip --frame-stride 2 --out predictor/models/flip.npz",
+)
+"""The command sequence that makes ``predictor/models/flip.npz`` (run from the repository root)."""
+
+ALERTING_FLIP = ("clumsy", 1856335458)
+"""``(style, seed)`` of a scripted flip that fails and that the default flip model alerts on before the
+pancake leaves the griddle (see the module docstring)."""
+
+
+def packaged_model_file(segment: str) -> Path:
+    """Where the package keeps the default model of ``segment`` (``pour`` or ``flip``), whether or not
+    it ships one: ``predictor/models/<segment>.npz``."""
+    if segment not in SEGMENTS:
+        raise ValueError(f"segment: must be one of {SEGMENTS}, got {segment!r}")
+    return Path(__file__).parent / "models" / f"{segment}.npz"
+
+
+def default_model_path(segment: str) -> Path | None:
+    """The default model of ``segment`` shipped with the package, or None when it ships none."""
+    path = packaged_model_file(segment)
+    return path if path.is_file() else None
