@@ -123,7 +123,11 @@ async def measure(base: str, trials: int) -> tuple[list[float], list[float]]:
             if message["type"] == "state":
                 observe("state", message["hand"]["position"])
 
-    readers = [asyncio.create_task(read_viewer()), asyncio.create_task(read_state())]
+    async def drain_controller():  # read, so its queue never fills and keepalive pongs get through
+        async for _ in game:
+            pass
+
+    readers = [asyncio.create_task(read) for read in (read_viewer(), read_state(), drain_controller())]
     async with asyncio.timeout(30):
         while any(position is None for position in palm.values()):  # the scene replay, the first states
             await asyncio.sleep(0.05)
