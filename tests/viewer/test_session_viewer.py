@@ -273,3 +273,17 @@ def test_a_viewer_that_fails_to_start_leaves_no_server_running(kitchen):
     while {t.ident for t in threading.enumerate() if t.is_alive()} - before:
         assert time.monotonic() < deadline, "viser's server thread is still running"
         time.sleep(0.05)
+
+
+def test_a_kitchen_reset_behind_the_viewers_back_is_rebuilt_on_the_next_update(kitchen, viewer):
+    async def run():
+        async with connect(viewer.port) as ws:
+            await receive_until(ws, replayed)
+            state = kitchen.reset(2)  # a new pybullet world, the viewer not told
+            viewer.update(kitchen, state)
+            return state, await flush(ws, viewer)
+
+    state, messages = asyncio.run(run())
+    assert {m["name"] for m in named(messages, "MeshMessage")} >= FLIP_NODES
+    (palm,) = named(messages, "SetPositionMessage", "/kitchen/hand/palm")
+    assert np.allclose(palm["position"], state.hand_pos)
