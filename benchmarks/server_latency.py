@@ -151,8 +151,8 @@ async def watch(server: Server, created: dict, sent: dict, delays: list, seconds
     await ws.close()
 
 
-def _create(server: Server) -> dict:
-    body = {"nickname": "bench", "consent": False, "phase": "flip", "device": "scripted", "seed": SEED}
+def _create(server: Server, seed: int) -> dict:
+    body = {"nickname": "bench", "consent": False, "phase": "flip", "device": "scripted", "seed": seed}
     response = httpx.post(f"{server.base}/api/sessions", json=body, timeout=60)
     response.raise_for_status()
     return response.json()
@@ -167,10 +167,10 @@ def _histogram_quantile(family, q: float) -> tuple[float, int]:
     return float("inf"), int(total)
 
 
-def latency(steps_per_command: int, commands: list[Command], seconds: float) -> None:
+def latency(steps_per_command: int, commands: list[Command], seconds: float, seed: int) -> None:
     server = Server(steps_per_command, max_sessions=4)
     try:
-        created = _create(server)
+        created = _create(server, seed)
         sent: dict[int, float] = {}
         delays: list[float] = []
 
@@ -212,11 +212,13 @@ async def _capacity_run(
     return samples
 
 
-def capacity(steps_per_command: int, commands: list[Command], counts: list[int], seconds: float) -> None:
+def capacity(
+    steps_per_command: int, commands: list[Command], counts: list[int], seconds: float, seed: int
+) -> None:
     for n in counts:
         server = Server(steps_per_command, max_sessions=max(counts))
         try:
-            sessions = [_create(server) for _ in range(n)]
+            sessions = [_create(server, seed) for _ in range(n)]
             load_before = os.getloadavg()[0]
             samples = asyncio.run(_capacity_run(server, sessions, commands, seconds))
             rtfs = np.array([np.mean(v) for v in samples.values() if v])
@@ -239,7 +241,7 @@ def main() -> None:
     parser.add_argument("--steps-per-command", type=int, nargs="+", default=[4, 1], choices=[1, 2, 4])
     parser.add_argument("--skip-capacity", action="store_true")
     args = parser.parse_args()
-    commands = scripted_commands("flip", "steady", SEED)
+    kitchen_seed, commands = scripted_commands("flip", "steady", SEED)
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at start\n")
     print("## Latency (one flipping session, a controller at 60 Hz and a spectator)\n")
     print(
@@ -248,14 +250,14 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for spc in args.steps_per_command:
-        latency(spc, commands, args.seconds)
+        latency(spc, commands, args.seconds, kitchen_seed)
     if args.skip_capacity:
         return
     print("\n## Capacity (N flipping sessions, each streamed a scripted flip at 60 Hz)\n")
     print("| steps/command | sessions | median RTF | min RTF | min / 0.95 | held | tick lag p99 ms | load |")
     print("|---|---|---|---|---|---|---|---|")
     for spc in args.steps_per_command:
-        capacity(spc, commands, args.sessions, args.seconds)
+        capacity(spc, commands, args.sessions, args.seconds, kitchen_seed)
 
 
 if __name__ == "__main__":

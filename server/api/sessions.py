@@ -36,7 +36,7 @@ class SessionCreate(BaseModel):
     device: DeviceKind = DeviceKind.GENERIC
     phase: Literal["both", "pour", "flip"] = "both"
     seed: int | None = Field(
-        default=None, ge=0, le=2**31 - 1, description="the kitchen's seed (random if unset)"
+        default=None, ge=0, le=2**32 - 1, description="the kitchen's seed (random if unset)"
     )
 
 

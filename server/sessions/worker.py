@@ -307,6 +307,7 @@ def run_worker(cfg: WorkerConfig, conn: Connection, slot: PoseSlot) -> None:
     """The worker process's entry point: run the session until told to stop or the server is gone."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server stops its workers itself on Ctrl-C
     logging.basicConfig(level=logging.INFO, format=f"%(levelname)s session {cfg.session_id}: %(message)s")
+    logging.getLogger("alembic").setLevel(logging.WARNING)  # the store's migration check on open
     session = None
     try:
         session = WorkerSession(cfg, conn, slot)

@@ -19,6 +19,13 @@ MAX_COMMANDS = 60 * 120
 """A scripted episode never runs longer than two minutes of commands at 60 Hz."""
 
 
+def episode_seeds(seed: int) -> tuple[int, int]:
+    """The kitchen's and the player's seeds (each in [0, 2**32)) of a scripted episode of ``seed``:
+    two streams spawned from it."""
+    kitchen_seed, player_seed = (int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(2))
+    return kitchen_seed, player_seed
+
+
 def play_scripted_episode(
     sink: EpisodeSink,
     phase: str,
@@ -35,7 +42,7 @@ def play_scripted_episode(
     it). ``generation`` (dataset seed, index, attempt) is stored in the player parameters so a
     generator can resume. Returns the episode's metadata and the physics' judged results.
     """
-    kitchen_seed, player_seed = (int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(2))
+    kitchen_seed, player_seed = episode_seeds(seed)
     cfg = config or default_config(phase)
     player = ScriptedPlayer(cfg, get_style(style), player_seed)
     params = {**player.params, "generation": dict(generation)} if generation else player.params
@@ -66,18 +73,20 @@ def play_scripted_episode(
 
 def scripted_commands(
     phase: str, style: str, seed: int, config: KitchenConfig | None = None
-) -> list[Command]:
-    """The 60 Hz commands of a scripted player of ``style``, played closed-loop on a local kitchen
-    (seed ``seed`` for both kitchen and player) until the player is done or the episode ends.
+) -> tuple[int, list[Command]]:
+    """The kitchen seed and the 60 Hz commands of the scripted episode :func:`play_scripted_episode`
+    plays for ``seed``, played closed-loop on a local kitchen until the player is done or the
+    episode ends.
 
-    A client that streams them to a game session of the same phase and seed replays the episode,
-    up to the timing of the network and of the server's ticks.
+    A client that streams the commands to a game session of the same phase and kitchen seed replays
+    the episode, up to the timing of the network and of the server's ticks.
     """
+    kitchen_seed, player_seed = episode_seeds(seed)
     cfg = config or default_config(phase)
     kitchen = Kitchen(cfg)
     try:
-        state = kitchen.reset(seed)
-        player = ScriptedPlayer(cfg, get_style(style), seed)
+        state = kitchen.reset(kitchen_seed)
+        player = ScriptedPlayer(cfg, get_style(style), player_seed)
         commands: list[Command] = []
         while len(commands) < MAX_COMMANDS and (command := player.act(state)) is not None:
             commands.append(command)
@@ -87,4 +96,4 @@ def scripted_commands(
                 break
     finally:
         kitchen.close()
-    return commands
+    return kitchen_seed, commands
