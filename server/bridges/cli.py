@@ -31,9 +31,12 @@ from server.bridges.hydra import (
     stream_hydra,
 )
 from server.bridges.replay import Recording, ReplaySource, SessionClock, load_recording
-from server.protocol import DeviceKind
+from server.protocol import DeviceKind, OutcomeMessage
 from server.settings import Settings
 from sim.episode import overall_outcome
+
+LATE_START_S = 0.1
+"""s of session time before a replay's first command beyond which its outcome may well differ."""
 
 
 def _client_config(args: argparse.Namespace, device: DeviceKind, outcome_wait_s: float = 0.0) -> ClientConfig:
@@ -165,12 +168,25 @@ def run_replay(args: argparse.Namespace) -> int:
     slot = InputSlot()
     session_clock = SessionClock()
     clock = session_clock if args.pace == "session" else time.monotonic
-    source = ReplaySource(recording, slot, speed=args.speed, clock=clock).start()
+    source = ReplaySource(recording, slot, speed=args.speed, clock=clock, wake=session_clock.changed)
+
+    def on_message(message: object) -> None:
+        session_clock.on_message(message)
+        if isinstance(message, OutcomeMessage):
+            source.finish()  # the episode is judged: later commands would play into nothing
+
+    source.start()
     try:
-        stats = run_bridge(config, slot, on_message=session_clock.on_message)
+        stats = run_bridge(config, slot, on_message=on_message)
     finally:
         source.stop()
     print(_summary(stats), file=sys.stderr)
+    if args.pace == "session" and source.started_at is not None and source.started_at > LATE_START_S:
+        print(
+            f"bridge: the session's episode had run {source.started_at:.1f} s before the replay began, so its "
+            "scene was not the recording's at the start: create the session just before replaying",
+            file=sys.stderr,
+        )
     recorded = _results(overall_outcome(meta.results).value, recorded_results(recording))
     print(f"recorded: {recorded}")
     if stats.outcomes:

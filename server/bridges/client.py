@@ -313,7 +313,7 @@ class BridgeClient:
         except ValidationError as exc:
             raise BridgeError(f"the server's answer to hello is not a protocol message: {exc}") from None
         if isinstance(message, Error):
-            self._server_error(message)
+            self._server_error(message, answering_hello=True)
             raise _Refused(f"[{message.code.value}] {message.message}")
         if not isinstance(message, Welcome):
             raise BridgeError(f"the server answered hello with {message.type!r}, expected 'welcome'")
@@ -337,7 +337,7 @@ class BridgeClient:
                 "(POST /api/sessions) if it has ended or was lost"
             ) from None
 
-    def _server_error(self, error: Error) -> None:
+    def _server_error(self, error: Error, answering_hello: bool = False) -> None:
         """Print a server error; raise :class:`SessionGone` when reconnecting cannot help."""
         self._say(f"server error [{error.code.value}]: {error.message}")
         if error.code is ErrorCode.CONTROLLER_TAKEN:
@@ -345,10 +345,8 @@ class BridgeClient:
         if error.code in FATAL_CODES or error.fatal:
             hint = ""
             if error.code is ErrorCode.SESSION_ENDED:
-                hint = (
-                    " (a restarted server has lost its live sessions); create a new session "
-                    "(POST /api/sessions) and start the bridge with its id and token"
-                )
+                lost = " (a restarted server has lost its live sessions)" if answering_hello else ""
+                hint = f"{lost}; create a new session (POST /api/sessions) and start the bridge with its id and token"
             raise SessionGone(
                 f"session {self.config.session_id} refused: [{error.code.value}] {error.message}{hint}"
             )

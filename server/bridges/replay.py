@@ -2,10 +2,14 @@
 
 The recording is the frame table of a stored episode (by id, from the store) or of an exported
 Parquet bundle (``pancake episodes export``): each frame's commanded target (``target_pos``,
-``target_quat``) and ``grip``, played at the frame's time ``t`` (60 Hz) after the bridge has
-connected, by the session's own simulated clock (:class:`SessionClock`) or the wall clock. The recorded finger closures are the hand's measured state, not commands, so they are
-not sent (the grip drives the fingers as it did when recorded). Played into a session of the same
-phase and seed, the physics judges the episode again: for demos, load tests and bug reports.
+``target_quat``) and ``grip``, each sent when the session's simulated time (:class:`SessionClock`,
+from its state messages) reaches the time the command was applied when recorded, or by the wall
+clock after the connection. Paced by the session, a replay into a session created just before it
+starts with the episode and feeds each 60 Hz tick the command it had; a session whose episode is
+already under way is joined where it is. The recorded finger closures are the hand's measured
+state, not commands, so they are not sent (the grip drives the fingers as it did when recorded).
+Played into a session of the same phase and seed, the physics judges the episode again: for demos,
+load tests and bug reports.
 """
 
 from __future__ import annotations
@@ -42,15 +46,20 @@ class Recording:
 
     @classmethod
     def from_episode(cls, episode: StoredEpisode) -> Recording:
-        if episode.frames.num_rows == 0:
-            raise BridgeError(f"episode {episode.meta.episode_id} has no frames to replay")
+        """The commands of a recorded episode. Frame 0 is the scene at reset (its target is the
+        hand's start); frame ``k + 1`` holds the command applied from ``t[k]`` to ``t[k + 1]``, so
+        command ``k`` is due at ``t[k] - t[0]``."""
+        if episode.frames.num_rows < 2:
+            raise BridgeError(
+                f"episode {episode.meta.episode_id} has no commands to replay (fewer than 2 frames)"
+            )
         cols = frame_arrays(episode.frames)
         return cls(
             meta=episode.meta,
-            t=cols["t"] - cols["t"][0],
-            positions=cols["target_pos"],
-            quaternions=cols["target_quat"],
-            grip=np.clip(cols["grip"], 0.0, 1.0),
+            t=cols["t"][:-1] - cols["t"][0],
+            positions=cols["target_pos"][1:],
+            quaternions=cols["target_quat"][1:],
+            grip=np.clip(cols["grip"][1:], 0.0, 1.0),
         )
 
     def sample(self, i: int) -> PoseSample:
@@ -111,12 +120,15 @@ class SessionClock:
         self._lock = threading.Lock()
         self._t: float | None = None
         self._at = 0.0
+        self.changed = threading.Event()
+        """Set on every state, so a waiting replay sends its command without polling delay."""
 
     def on_message(self, message: object) -> None:
         """Take a server message (others than ``state`` are ignored)."""
         if isinstance(message, State):
             with self._lock:
                 self._t, self._at = message.t, self._clock()
+            self.changed.set()
 
     def __call__(self) -> float | None:
         with self._lock:
@@ -129,7 +141,8 @@ class ReplaySource:
     """Plays a :class:`Recording` into ``slot`` in a thread: after the connection, frame ``i`` goes
     out when ``clock`` has advanced ``t[i] / speed`` s from its value at the start; the slot closes
     after the last frame. ``clock`` is the wall clock by default, or a :class:`SessionClock`
-    (a clock that returns None is waited for)."""
+    (a clock that returns None is waited for); ``wake``, set when the clock has news, cuts the wait
+    short."""
 
     def __init__(
         self,
@@ -137,6 +150,7 @@ class ReplaySource:
         slot: InputSlot,
         speed: float = 1.0,
         clock: Callable[[], float | None] = time.monotonic,
+        wake: threading.Event | None = None,
     ) -> None:
         if not speed > 0:
             raise ValueError(f"speed: must be > 0, got {speed!r}")
@@ -145,7 +159,10 @@ class ReplaySource:
         self.speed = speed
         self._clock = clock
         self._stop = threading.Event()
+        self._wake = wake or threading.Event()
         self.played = 0
+        self.started_at: float | None = None
+        """The clock's value when the first command went out (s)."""
         self._thread = threading.Thread(target=self._run, name="replay", daemon=True)
 
     def start(self) -> ReplaySource:
@@ -154,13 +171,14 @@ class ReplaySource:
 
     def _wait_until(self, deadline: float | None) -> bool:
         """Wait until the clock reaches ``deadline`` (None: until it runs at all); False if stopped."""
-        while True:
+        while not self._stop.is_set():
             now = self._clock()
             if now is not None and (deadline is None or now >= deadline):
                 return True
             wait = POLL_S if now is None or deadline is None else min(POLL_S, deadline - now)
-            if self._stop.wait(wait):
-                return False
+            self._wake.wait(wait)
+            self._wake.clear()
+        return False
 
     def _run(self) -> None:
         try:
@@ -170,6 +188,7 @@ class ReplaySource:
             if not self._wait_until(None):
                 return
             start = self._clock()
+            self.started_at = start
             for i, t in enumerate(self.recording.t):
                 if not self._wait_until(start + t / self.speed):
                     return
@@ -178,7 +197,12 @@ class ReplaySource:
         finally:
             self.slot.close()
 
-    def stop(self) -> None:
+    def finish(self) -> None:
+        """Stop playing (from any thread, without waiting): the slot closes, the client ends."""
         self._stop.set()
+        self._wake.set()
+
+    def stop(self) -> None:
+        self.finish()
         if self._thread.is_alive():
             self._thread.join(timeout=2.0)

@@ -46,13 +46,14 @@ def stored(tmp_path):
 def test_a_stored_episode_replays_its_commanded_targets(stored):
     url, _, episodes = stored
     rec = load_recording(episodes[0].meta.episode_id, url)
-    frames = make_frames(90)
-    assert rec.meta.episode_id == episodes[0].meta.episode_id and len(rec.t) == 90
+    frames = make_frames(90)[1:]  # frame 0 is the reset; frame k + 1 holds command k
+    assert rec.meta.episode_id == episodes[0].meta.episode_id and len(rec.t) == 89
+    np.testing.assert_allclose(rec.t, np.arange(89) / 60)
     np.testing.assert_allclose(rec.positions, [f.target_pos for f in frames])
     np.testing.assert_allclose(rec.quaternions, [f.target_quat for f in frames])
     np.testing.assert_allclose(rec.grip, [f.grip for f in frames])
     assert rec.sample(5).fingers is None  # recorded fingers are measured, not commanded
-    assert rec.duration == pytest.approx(89 / 60)
+    assert rec.duration == pytest.approx(88 / 60)
 
 
 def test_an_exported_bundle_replays_one_episode_by_id(stored, tmp_path):
@@ -91,7 +92,7 @@ def test_replay_waits_for_the_connection_then_plays_every_frame_in_order(stored)
             threading.Event().wait(0.01)
     finally:
         source.stop()
-    assert slot.closed and source.played == 90
+    assert slot.closed and source.played == 89
     np.testing.assert_allclose([s.position for s in slot.all], rec.positions)
     with pytest.raises(ValueError, match="speed"):
         ReplaySource(rec, InputSlot(), speed=0.0)
@@ -99,7 +100,7 @@ def test_replay_waits_for_the_connection_then_plays_every_frame_in_order(stored)
 
 def test_an_episode_without_frames_cannot_replay():
     meta = make_meta(status=EpisodeStatus.ABORTED)
-    with pytest.raises(BridgeError, match="no frames"):
+    with pytest.raises(BridgeError, match="no commands"):
         Recording.from_episode(StoredEpisode(meta, frames_to_table([]), []))
 
 
@@ -161,4 +162,4 @@ def test_replay_by_a_session_clock_waits_for_it(stored):
             threading.Event().wait(0.01)
     finally:
         source.stop()
-    assert source.played == 90
+    assert source.played == 89
