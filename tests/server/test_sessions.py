@@ -23,6 +23,7 @@ from live_server import start_server
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
 
+from predictor.defaults import ALERTING_FLIP, default_model_path
 from server.protocol import PROTOCOL_VERSION
 from server.store import Store
 from server.store.tables import EpisodeRow
@@ -110,9 +111,10 @@ def server(tmp_path_factory):
         yield live
 
 
-def test_a_scripted_flip_streamed_at_60_hz_is_played_judged_recorded_and_watched(server):
-    commands = scripted_commands("flip", "steady", SEED)
-    created = _create(server.base_url, seed=SEED)
+def _play(server, created: dict, commands: list) -> tuple[_Collector, _Collector]:
+    """Stream ``commands`` at 60 Hz as the controller while a spectator watches; the collected
+    messages of both, up to the episode's outcome (a reset ends an episode the remote physics did not
+    finish)."""
     url = server.ws_base_url + created["ws_url"]
     with connect(url) as controller, connect(url) as spectator:
         welcome = _hello(controller, created["token"])
@@ -130,11 +132,18 @@ def test_a_scripted_flip_streamed_at_60_hz_is_played_judged_recorded_and_watched
         for seq, command in enumerate(commands):
             controller.send(_pose(seq, command.position, command.quat, command.grip))
             time.sleep(max(0.0, start + (seq + 1) / 60.0 - time.monotonic()))
-        player.join(timeout=20)
-        if not player.of("outcome"):  # the remote physics did not finish the task: end the episode
+        player.join(timeout=5)  # the task ends ~1 s after the spatula is put down
+        if not player.of("outcome"):
             controller.send(json.dumps({"type": "reset"}))
             player.join(timeout=TIMEOUT_S)
         watcher.join(timeout=TIMEOUT_S)
+    return player, watcher
+
+
+def test_a_scripted_flip_streamed_at_60_hz_is_played_judged_recorded_and_watched(server):
+    kitchen_seed, commands = scripted_commands("flip", "steady", SEED)
+    created = _create(server.base_url, seed=kitchen_seed)
+    player, watcher = _play(server, created, commands)
     assert player.of("outcome"), (
         f"no outcome; the controller got {[m['type'] for m in player.messages][-20:]}"
     )
@@ -333,3 +342,24 @@ def test_kill_9_of_the_server_mid_episode_leaves_the_episode_aborted_with_its_fr
         assert episode.meta.status is EpisodeStatus.ABORTED
         assert episode.n_frames > 0
         assert store.load_frames(created["episode_id"]).num_rows == episode.n_frames
+
+
+def test_a_failing_flip_is_alerted_before_the_pancake_leaves_the_griddle(server):
+    if default_model_path("flip") is None:
+        pytest.skip("the package ships no default flip model (predictor/models/flip.npz)")
+    kitchen_seed, commands = scripted_commands("flip", *ALERTING_FLIP)
+    created = _create(server.base_url, seed=kitchen_seed)
+    player, watcher = _play(server, created, commands)
+    alerts = player.of("alert")
+    assert len(alerts) == 1, f"expected one flip alert, got {alerts}"
+    (alert,) = alerts
+    assert alert["segment"] == "flip" and alert["score"] > alert["threshold"]
+    assert watcher.of("alert") == alerts  # spectators see it too
+    events = {m["kind"]: m for m in reversed(player.of("event"))}  # the first of each kind
+    assert events["spatula_grasped"]["t"] <= alert["t"]
+    if "pancake_off_griddle" in events:
+        assert alert["t"] < events["pancake_off_griddle"]["t"], "the alert came after the pancake fell"
+    scores = [m["score"] for m in player.of("state") if m["score"] is not None]
+    assert scores and max(scores) >= alert["threshold"]  # the score streams with the state
+    metrics = httpx.get(f"{server.base_url}/metrics").text
+    assert 'pancake_alerts_total{segment="flip"}' in metrics
