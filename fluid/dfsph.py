@@ -39,6 +39,11 @@ WARM_START = 0.5
 # surface, where the divergence estimate is one-sided: it is left out of the divergence solve
 # (as SPlisHSPlasH does with 20 for a 2-spacing support in 3D) [1].
 MIN_DIVERGENCE_NEIGHBOURS = 20.0
+# Largest approach speed one substep's correction may undo [m/s]. A particle squeezed by a few per
+# cent more than its neighbours would otherwise be kicked at ~error * h / dt, and since a faster
+# flow takes a shorter CFL step, that kick grows as the step shrinks: a jet pouring from 35 cm ran
+# away to 40 km/s within a few substeps. Bounded, a large compression is undone over a few substeps.
+MAX_CORRECTION_SPEED = 1.0
 # Neighbours of a particle in a full lattice neighbourhood (2-spacing support) [1].
 LATTICE_NEIGHBOURS = 32.0
 # Floor of alpha's denominator, as a share of a full lattice neighbourhood's [1]. A particle with a
@@ -159,11 +164,11 @@ def _residual(st: ti.template(), i: ti.i32, dt: ti.f32, density: ti.template()) 
     e = 0.0
     if ti.static(density):
         e = ti.max(st.rho[i] + dt * rate - st.rho0, 0.0)  # predicted compression at the end [kg/m^3]
-        st.kap[i] = e * st.alpha[i] / (dt * dt)
-    else:
-        if st.div_on[i] != 0:
-            e = ti.max(rate, 0.0) * dt  # compression the divergence would cause [kg/m^3]
-        st.kap[i] = e * st.alpha[i] / (dt * dt)
+    elif st.div_on[i] != 0:
+        e = ti.max(rate, 0.0) * dt  # compression the divergence would cause [kg/m^3]
+    # Correct at most what MAX_CORRECTION_SPEED undoes in one substep; the rest in the next ones.
+    e_fix = ti.min(e, st.rho0 * MAX_CORRECTION_SPEED * dt / st.h)
+    st.kap[i] = e_fix * st.alpha[i] / (dt * dt)
     return e / st.rho0
 
 
