@@ -66,6 +66,9 @@ def worker_ours(solver: str, n: int, t_end: float) -> dict:
         capacity=int(n * 1.2) + 100,
         boundary_capacity=16,
         pcisph_tolerance=0.001,
+        dfsph_tolerance=0.001,  # 0.1 %, as SPlisHSPlasH's maxError below
+        dfsph_divergence_tolerance=0.001,
+        max_dt=0.005 if solver == "dfsph" else 1 / 240,  # SPlisHSPlasH's cflMaxTimeStepSize
     )
     w = FluidWorld(cfg)
     w.add_static_box_boundary((0.0, 0.0, 0.0), BOX, inside=True, friction=0.0)
@@ -118,7 +121,7 @@ def worker_splash(method: str, n: int, t_end: float) -> dict:
             "gravitation": [0, -9.81, 0],  # y up in SPlisHSPlasH
             "timeStepSize": 0.001,
             "cflMethod": 1,
-            "cflFactor": 0.5,
+            "cflFactor": 1.0,  # dt <= 0.4 * 2r / v_max, the CFL rule of ours
             "cflMaxTimeStepSize": 0.005,
             "boundaryHandlingMethod": 0,  # Akinci et al. 2012
             "stopAt": t_end,
@@ -260,7 +263,7 @@ def _run(args: list[str], threads: int, preload: str | None = None, timeout: flo
         return {"error": f"timed out after {timeout:.0f} s"}
     for line in reversed(p.stdout.splitlines()):
         if line.startswith("{"):
-            return json.loads(line)
+            return {**json.loads(line), "load": os.getloadavg()[0]}
     tail = (p.stderr or p.stdout).strip().splitlines()[-3:]
     return {"error": f"exit {p.returncode}: {' | '.join(tail)}"}
 
@@ -272,7 +275,7 @@ def _row(name: str, res: dict) -> str:
     psteps = res["n"] * res["substeps"] / res["wall"]
     return (
         f"| {name:<22} | {res['n']:>6} | {s_per_s:>10.2f} | {psteps:>12.3g} | {100 * res['max_err']:>8.2f} % |"
-        f" {res['threads']:>3} |"
+        f" {res['threads']:>3} | {res['load']:>4.1f} |"
     )
 
 
@@ -280,6 +283,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", type=int, nargs="+", default=[2000, 10000, 50000])
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--no-pour", action="store_true")
     ap.add_argument("--no-splash", action="store_true")
     ap.add_argument("--pour-radius", type=float, default=0.002, help="batter particle radius [m]")
     ap.add_argument("--pour-time", type=float, default=2.0)
@@ -297,12 +301,17 @@ def main() -> None:
         return
     preload = _gl_dispatch()
     print(f"# dam break, 1 m cube in a {BOX[0]} x {BOX[1]} x {BOX[2]} m box; threads {a.threads}")
-    print("| solver                 |      n | wall s / s | particle-steps/s | max density err | thr |")
-    print("|------------------------|--------|------------|------------------|-----------------|-----|")
+    print(f"# machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start (shared)")
+    print(
+        "| solver                 |      n | wall s / s | particle-steps/s | max density err | thr | load |"
+    )
+    print(
+        "|------------------------|--------|------------|------------------|-----------------|-----|------|"
+    )
     for n in a.sizes:
         t_end = sim_window(n)
         results = {}
-        for solver in ("wcsph", "pcisph"):
+        for solver in ("wcsph", "pcisph", "dfsph"):
             results[f"ours {solver.upper()}"] = _run(["ours", solver, str(n), str(t_end)], a.threads)
         if not a.no_splash:
             if preload is None:
@@ -321,9 +330,11 @@ def main() -> None:
                 f"| ratio n~{n}: best ours ({bo}) / best theirs ({bt}) = {ours[bo] / theirs[bt]:.2f} "
                 f"(wall s per simulated s, {t_end} s window) |"
             )
+    if a.no_pour:
+        return
     print()
     print(f"# pour: 100 mL batter, 8 cm cup, r = {a.pour_radius * 1000:.1f} mm, {a.pour_time} s at 240 Hz")
-    for solver in ("wcsph", "pcisph"):
+    for solver in ("wcsph", "pcisph", "dfsph"):
         res = _run(["pour", solver, str(a.pour_radius), str(a.pour_time)], a.threads)
         if "error" in res:
             print(f"pour {solver}: failed: {res['error']}")

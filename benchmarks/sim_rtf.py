@@ -1,18 +1,30 @@
-"""Real-time factor of the kitchen (simulated seconds per wall second, one process, one core).
+"""Real-time factor of the kitchen (simulated seconds per wall second).
 
 Flip only (no fluid): five scripted flips over the outcome map's range, the full Kitchen.step path
 (controller, grasp, events, state). Pour: one scripted pour (take the cup, carry, tilt, set upright,
-cook) with the SPH batter at the game's resolution (the fluid preset's spacing), full coupling;
-the batter sleeps only while the cup rests untouched.
+cook) with the SPH batter at the game's resolution (BatterConfig), full coupling; the batter sleeps
+only while the cup rests untouched. Each pour runs in its own process with a controlled number of
+fluid threads (one by default: a game server runs one session per core).
 
-    python benchmarks/sim_rtf.py            # both
-    python benchmarks/sim_rtf.py --flip     # flip only
+    python benchmarks/sim_rtf.py                          # both
+    python benchmarks/sim_rtf.py --flip                   # flip only
+    python benchmarks/sim_rtf.py --pour --sessions 2      # two pours at once, as two game sessions
+    python benchmarks/sim_rtf.py --pour --baseline DIR    # also the same pour on an older tree (before/after)
+
+A baseline tree is a copy of the package's sources, e.g. ``git archive <commit> fluid sim | tar -x -C DIR``.
+Reported per pour: wall and CPU real-time factors, the setup time (kitchen creation, including the
+fluid kernels' compilation), and the machine's load average (the machine is shared: rerun before
+trusting a ratio). Not a test.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
+import subprocess
+import sys
 import time
 
 from sim.config import KitchenConfig, PhaseSelect
@@ -32,35 +44,115 @@ def flip_rtf() -> None:
     kitchen.close()
 
 
-def pour_rtf() -> None:
+def pour_worker() -> dict:
+    """One scripted pour in this process; returns its measurements."""
     cup = KitchenConfig().cup
     start = (cup.position[0] - 0.03, cup.position[1] - 0.11, 0.17)
     cfg = KitchenConfig(phase=PhaseSelect.POUR, hand_start=start, hand_start_quat=tuple(CUP_GRASP_QUAT))
-    kitchen = Kitchen(cfg)
     t0 = time.perf_counter()
+    kitchen = Kitchen(cfg)
+    setup = time.perf_counter() - t0
+    t0, c0 = time.perf_counter(), time.process_time()
     (result,) = play_pour(kitchen, (0.0, 0.0), 0.1, cook_wait=3.0, tilt_time=0.9, hold=1.0)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     b = kitchen.batter
     steps = round(kitchen.t / cfg.command_dt)
-    awake = steps - b.sleeping_steps
-    print(
-        f"pour: {b.initial_particles} particles (spacing {1e3 * b.spacing:.1f} mm), a scripted pour of "
-        f"{kitchen.t:.1f} s simulated in {wall:.1f} s wall -> real-time factor {kitchen.t / wall:.3f} "
-        f"(fluid awake {awake} of {steps} commands; outcome {result.outcome.value})"
-    )
+    import fluid.backend
+
+    out = {
+        "particles": b.initial_particles,
+        "spacing": b.spacing,
+        "sim": kitchen.t,
+        "wall": wall,
+        "cpu": cpu,
+        "setup": setup,
+        "awake": steps - b.sleeping_steps,
+        "steps": steps,
+        "outcome": result.outcome.value,
+        "threads": fluid.backend.num_threads(),
+        "load": os.getloadavg()[0],
+    }
     kitchen.close()
+    return out
+
+
+def _start(threads: int, tree: str | None, core: int | None) -> subprocess.Popen:
+    env = dict(os.environ, PANCAKE_FLUID_THREADS=str(threads), OMP_NUM_THREADS=str(threads))
+    if tree is not None:  # the older tree's packages come first on the path
+        env["PYTHONPATH"] = os.path.abspath(tree) + os.pathsep + env.get("PYTHONPATH", "")
+    cmd = [sys.executable, os.path.abspath(__file__), "--worker"]
+    if core is not None:
+        cmd = ["taskset", "-c", str(core), *cmd]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+
+
+def _collect(p: subprocess.Popen) -> dict:
+    out, err = p.communicate()
+    for line in reversed(out.splitlines()):
+        if line.startswith("{"):
+            return json.loads(line)
+    return {"error": f"exit {p.returncode}: {' | '.join(err.strip().splitlines()[-3:])}"}
+
+
+def _row(name: str, r: dict) -> str:
+    if "error" in r:
+        return f"| {name:<26} | failed: {r['error'][:90]}"
+    return (
+        f"| {name:<26} | {r['particles']:>5} | {1e3 * r['spacing']:>4.1f} | {r['sim']:>5.1f} | "
+        f"{r['sim'] / r['wall']:>7.3f} | {r['sim'] / r['cpu']:>6.3f} | {r['setup']:>5.1f} | "
+        f"{r['awake']:>4}/{r['steps']:<4} | {r['outcome']:<6} | {r['threads']:>3} | {r['load']:>4.1f} |"
+    )
+
+
+def pour_rtf(sessions: int, threads: int, baseline: str | None, pin: bool) -> None:
+    print(f"# pour, one process per run; machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}")
+    print(
+        "| run                        |     n | mm   | sim s | RTF wall | RTF cpu | setup | awake     "
+        "| result | thr | load |"
+    )
+    print(
+        "|----------------------------|-------|------|-------|----------|---------|-------|-----------"
+        "|--------|-----|------|"
+    )
+    rows: dict[str, dict] = {}
+    if baseline is not None:
+        rows["before (baseline tree)"] = _collect(_start(threads, baseline, None))
+        print(_row("before (baseline tree)", rows["before (baseline tree)"]), flush=True)
+    rows["after (this tree)"] = _collect(_start(threads, None, None))
+    print(_row("after (this tree)", rows["after (this tree)"]), flush=True)
+    if sessions > 1:
+        procs = [_start(threads, None, k % (os.cpu_count() or 1) if pin else None) for k in range(sessions)]
+        for k, p in enumerate(procs):
+            name = f"session {k + 1} of {sessions} at once"
+            rows[name] = _collect(p)
+            print(_row(name, rows[name]), flush=True)
+    ok = {k: v for k, v in rows.items() if "error" not in v}
+    if "before (baseline tree)" in ok and "after (this tree)" in ok:
+        b, a = ok["before (baseline tree)"], ok["after (this tree)"]
+        print(
+            f"ratio after/before: real-time factor x{(a['sim'] / a['wall']) / (b['sim'] / b['wall']):.1f} "
+            f"(wall), x{(a['sim'] / a['cpu']) / (b['sim'] / b['cpu']):.1f} (cpu)"
+        )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--flip", action="store_true", help="only the flip")
     ap.add_argument("--pour", action="store_true", help="only the pour")
+    ap.add_argument("--sessions", type=int, default=1, help="also run this many pours at once")
+    ap.add_argument("--threads", type=int, default=1, help="fluid threads per pour")
+    ap.add_argument("--baseline", help="a tree with older fluid/ and sim/ packages to compare against")
+    ap.add_argument("--pin", action="store_true", help="pin concurrent sessions to one core each (taskset)")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.worker:
+        print(json.dumps(pour_worker()))
+        return
     both = not (args.flip or args.pour)
     if args.flip or both:
         flip_rtf()
     if args.pour or both:
-        pour_rtf()
+        pour_rtf(args.sessions, args.threads, args.baseline, args.pin)
 
 
 if __name__ == "__main__":
