@@ -1,12 +1,8 @@
 """One session's live scene in viser: bodies, batter, the hand's path, alert markers, event labels.
 
 :class:`SessionViewer` runs a ``viser.ViserServer`` (in the session's worker process, bound to
-127.0.0.1 by default) and mirrors a :class:`sim.kitchen.Kitchen` into it. Every pybullet link with a
-collision shape is one mesh node posed at the link's inertial frame (m, wxyz): ``/kitchen/<body>``
-for a body of one link; else ``/kitchen/<body>/<base>`` in the world and its other links as its
-children, ``/kitchen/<body>/<base>/<link>``, posed relative to it (viser composes them, so the world
-poses are the kitchen's, and a body moving as a whole sends one pose); batter particles are the point
-cloud ``/batter``; the hand's path is ``/trajectory/chunk_<i>`` (see :mod:`server.viewer.trajectory`);
+127.0.0.1 by default) and mirrors a :class:`sim.kitchen.Kitchen` into it: the bodies as mesh nodes
+under ``/kitchen`` (see :mod:`server.viewer.bodies`); batter particles as the point cloud ``/batter``; the hand's path is ``/trajectory/chunk_<i>`` (see :mod:`server.viewer.trajectory`);
 alerts are red spheres ``/alerts/<i>`` with a child label; event labels are ``/events/<i>``.
 
 viser sends a node's pose or property only when it is assigned: nodes are created once, and an
@@ -21,29 +17,18 @@ import logging
 import math
 import socket
 import threading
-from dataclasses import dataclass, field
 
 import numpy as np
 import viser
 
-from server.viewer.geometry import body_meshes, link_poses
+from server.viewer.bodies import RGB, KitchenBodies
 from server.viewer.trajectory import Trajectory
 from sim.episode import HeldObject
 from sim.kitchen import Kitchen, KitchenState
-from sim.transforms import conjugate, matrix, multiply
 
 log = logging.getLogger(__name__)
 
-RGB = tuple[int, int, int]
 
-NODE_RGB: dict[str, RGB] = {
-    "cup": (232, 232, 238),
-    "blade": (176, 182, 192),
-    "handle": (84, 58, 40),
-}
-"""Colours of nodes (by the last part of their name) pybullet holds no visual colour for."""
-FIXTURE_RGB: RGB = (150, 150, 150)
-"""Colour of any other body without a visual colour (the spatula's stand)."""
 BATTER_RGB: RGB = (236, 205, 130)
 PATH_RGB: dict[HeldObject, RGB] = {
     HeldObject.NONE: (60, 130, 230),
@@ -54,28 +39,8 @@ PATH_RGB: dict[HeldObject, RGB] = {
 ALERT_RGB: RGB = (220, 30, 30)
 ALERT_RADIUS = 0.01
 """m, radius of an alert marker."""
-POSITION_EPS = 1e-4
-"""m; a link that moved less than this since its last sent pose is not resent (a finger flexing a
-hair under the palm's acceleration, a cup settling on the counter)."""
-ANGLE_EPS = 1e-3
-"""rad; likewise for its orientation."""
 MAX_LABELS = 200
 """Alert markers and event labels each kept at most (the oldest go first)."""
-SPATULA_LINKS = {-1: "blade", 0: "handle"}
-
-
-@dataclass
-class _BodyNodes:
-    """The nodes of one pybullet body: its links, their handles and the poses last sent."""
-
-    body: int
-    static: bool
-    links: list[int]
-    handles: list[viser.MeshHandle]
-    grids: list[viser.GridHandle]
-    parented: bool
-    position: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
-    wxyz: np.ndarray = field(default_factory=lambda: np.empty((0, 4)))
 
 
 def _check_vector(name: str, value, size: int) -> np.ndarray:
@@ -114,19 +79,6 @@ def _check_bindable(host: str, port: int) -> None:
             probe.bind(infos[0][4])
     except OSError as exc:
         raise ValueError(f"cannot listen on host {host!r} ({exc}); use 127.0.0.1 or a local address") from exc
-
-
-def _body_roles(kitchen: Kitchen) -> dict[int, str]:
-    """Node names of the kitchen's known bodies by pybullet id (a body absent in this phase is left out)."""
-    roles: dict[int, str] = {}
-    for role in ("hand", "cup", "spatula", "pancake"):
-        part = getattr(kitchen, role, None)
-        if part is not None:
-            roles[part.body] = role
-    scene = getattr(kitchen, "scene", None)
-    if scene is not None:
-        roles.update({scene.floor: "floor", scene.counter: "counter", scene.griddle: "griddle"})
-    return roles
 
 
 class SessionViewer:
@@ -168,8 +120,7 @@ class SessionViewer:
             self._server.initial_camera.position = (0.35, -0.6, 0.45)
             self._server.initial_camera.look_at = (0.0, -0.08, 0.05)
             self._client = None
-            self._roles: dict[int, str] = {}
-            self._bodies: dict[int, _BodyNodes] = {}
+            self._bodies = KitchenBodies(scene)
             self._particles: viser.PointCloudHandle | None = None
             self._trajectory = Trajectory(scene, chunk_segments=chunk_segments)
             self._alerts: list[viser.IcosphereHandle] = []
@@ -194,14 +145,17 @@ class SessionViewer:
         """A new episode in ``kitchen``: rebuild its bodies; clear the path, markers, labels and scores."""
         with self._lock:
             self._check_open()
-            self._clear_bodies()
+            self._bodies.clear()
+            if self._particles is not None:
+                self._particles.remove()
+                self._particles = None
             self._trajectory.clear()
             for handle in [*self._alerts, *self._labels, *self._scores.values()]:
                 handle.remove()
             self._alerts, self._labels, self._scores = [], [], {}
             self._client = kitchen.client
             if self._client is not None:
-                self._sync_bodies(kitchen)
+                self._bodies.sync(kitchen)
                 self._update_particles(kitchen)
 
     def update(self, kitchen: Kitchen, state: KitchenState) -> None:
@@ -215,10 +169,8 @@ class SessionViewer:
             with self._server.atomic():
                 if kitchen.client is not self._client:
                     self.reset(kitchen)
-                self._sync_bodies(kitchen)
-                for nodes in self._bodies.values():
-                    if not nodes.static:
-                        self._send_poses(nodes)
+                self._bodies.sync(kitchen)
+                self._bodies.send_poses()
                 self._update_particles(kitchen)
                 self._trajectory.append(state.hand_pos, PATH_RGB.get(state.held, PATH_RGB[HeldObject.NONE]))
             # Out now rather than at viser's next 1/60 s window: one frame per update either way, and
@@ -305,113 +257,6 @@ class SessionViewer:
     def _check_open(self) -> None:
         if self._closed:
             raise RuntimeError("the viewer is closed; create a new SessionViewer")
-
-    # --- bodies ----------------------------------------------------------------------------------
-
-    def _clear_bodies(self) -> None:
-        for body in list(self._bodies):
-            self._remove_body(body)
-        if self._particles is not None:
-            self._particles.remove()
-        self._particles, self._roles = None, {}
-
-    def _remove_body(self, body: int) -> None:
-        nodes = self._bodies.pop(body)
-        for handle in [*reversed(nodes.handles), *nodes.grids]:  # children before the base they hang on
-            handle.remove()
-
-    def _sync_bodies(self, kitchen: Kitchen) -> None:
-        """Create nodes for bodies new in the world, remove those of bodies gone from it."""
-        c = kitchen.client
-        ids = {c.getBodyUniqueId(i) for i in range(c.getNumBodies())}
-        if ids == self._bodies.keys():
-            return
-        self._roles = _body_roles(kitchen)
-        for body in self._bodies.keys() - ids:
-            self._remove_body(body)
-        for body in sorted(ids - self._bodies.keys()):
-            self._add_body(c, body)
-
-    def _add_body(self, client, body: int) -> None:
-        """Nodes for ``body`` (kept even when it has nothing to draw, so it is not looked at again)."""
-        role = self._roles.get(body, f"body{body}")
-        meshes, planes = body_meshes(client, body)
-        grids = []
-        for plane in planes:
-            grids.append(
-                self._server.scene.add_grid(
-                    f"/kitchen/{role}",
-                    width=2.0,
-                    height=2.0,
-                    cell_size=0.1,
-                    section_size=0.5,
-                    position=plane.position,
-                )
-            )
-        static = client.getNumJoints(body) == 0 and client.getDynamicsInfo(body, -1)[0] == 0.0
-        links = [m.link for m in meshes]
-        # Links hang under the base's node, posed relative to it: when a body moves as a whole (the
-        # hand with its fingers still) only the base's pose changes and is sent.
-        parented = len(links) > 1 and links[0] == -1
-        nodes = _BodyNodes(body, static, links, [], grids, parented)
-        position, wxyz = self._node_poses(nodes, *link_poses(client, body, links))
-        names = self._node_names(client, role, body, links, parented)
-        for mesh, name, p, q in zip(meshes, names, position, wxyz, strict=True):
-            rgb = mesh.rgb or NODE_RGB.get(name.rsplit("/", 1)[1], FIXTURE_RGB)
-            nodes.handles.append(
-                self._server.scene.add_mesh_simple(
-                    name, mesh.vertices, mesh.faces, color=rgb, flat_shading=True, position=p, wxyz=q
-                )
-            )
-        nodes.position, nodes.wxyz = position, wxyz
-        self._bodies[body] = nodes
-
-    @staticmethod
-    def _node_poses(
-        nodes: _BodyNodes, position: np.ndarray, wxyz: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """The poses viser takes for the links of ``nodes`` from their world poses (L, 3) m and (L, 4)
-        wxyz: the base's in the world, its children's relative to it."""
-        if not nodes.parented:
-            return position, wxyz
-        position, wxyz = position.copy(), wxyz.copy()
-        p0, q0 = position[0].copy(), wxyz[0].copy()
-        position[1:] = (position[1:] - p0) @ matrix(q0)  # rows: R0^T (p - p0)
-        wxyz[1:] = multiply(conjugate(q0), wxyz[1:].T).T  # multiply takes columns of components
-        return position, wxyz
-
-    @classmethod
-    def _node_names(cls, client, role: str, body: int, links: list[int], parented: bool) -> list[str]:
-        """``/kitchen/<role>`` for a body of one link, else ``/kitchen/<role>/<link>`` for each link,
-        the base's children under the base's name when ``parented``."""
-        base = f"/kitchen/{role}"
-        if len(links) == 1:
-            return [base]
-        names = [f"{base}/{cls._link_name(client, role, body, link)}" for link in links]
-        if parented:
-            names[1:] = [f"{names[0]}/{name.rsplit('/', 1)[1]}" for name in names[1:]]
-        return names
-
-    @staticmethod
-    def _link_name(client, role: str, body: int, link: int) -> str:
-        if role == "spatula" and link in SPATULA_LINKS:
-            return SPATULA_LINKS[link]
-        raw = client.getBodyInfo(body)[0] if link < 0 else client.getJointInfo(body, link)[12]
-        name = raw.decode(errors="replace").strip("/ ") or f"link{link}"
-        return name.replace("/", "_")
-
-    def _send_poses(self, nodes: _BodyNodes) -> None:
-        """Assign the poses of the links of ``nodes`` that moved more than the tolerances."""
-        position, wxyz = self._node_poses(nodes, *link_poses(self._client, nodes.body, nodes.links))
-        moved = np.linalg.norm(position - nodes.position, axis=1) > POSITION_EPS
-        dot = np.abs(np.einsum("ij,ij->i", wxyz, nodes.wxyz))
-        turned = 2.0 * np.arccos(np.clip(dot, 0.0, 1.0)) > ANGLE_EPS
-        for i in np.flatnonzero(moved | turned):
-            handle = nodes.handles[i]
-            handle.position = position[i]
-            handle.wxyz = wxyz[i]
-            nodes.position[i] = position[i]
-            nodes.wxyz[i] = wxyz[i]
 
     def _update_particles(self, kitchen: Kitchen) -> None:
         batter = getattr(kitchen, "batter", None)

@@ -17,8 +17,9 @@ import websockets
 from viser_wire import SUBPROTOCOL, named, receive_until, replayed
 
 from server.viewer import SessionViewer
+from server.viewer.bodies import POSITION_EPS
 from server.viewer.geometry import link_poses
-from server.viewer.session_viewer import ALERT_RGB, POSITION_EPS
+from server.viewer.session_viewer import ALERT_RGB
 from sim.config import default_config
 from sim.kitchen import Command, Kitchen
 from sim.pancake import Pancake, PancakeShape
