@@ -9,8 +9,8 @@ names another (``SearchParamsUtils.ts``): so the page at ``/viewer/{id}/`` conne
 
 ``WS /viewer/{session_id}`` proxies to the session's viser server on 127.0.0.1 (the port from
 ``app.state.sessions.viewer_port(session_id)``; an unknown session is closed 1008, one whose viewer
-is not up yet 1013): binary and text frames both ways, the subprotocol
-(viser checks its version there) and close codes passed on. Back-pressure: each direction moves one
+is not up yet 1013): binary and text frames both ways, the subprotocol (viser checks its version
+there) and close codes passed on. Back-pressure: each direction moves one
 message at a time and awaits its send, and the upstream client buffers at most ``UPSTREAM_QUEUE``
 frames, so a slow browser slows the viser server's sends instead of filling memory here.
 

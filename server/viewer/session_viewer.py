@@ -2,8 +2,10 @@
 
 :class:`SessionViewer` runs a ``viser.ViserServer`` (in the session's worker process, bound to
 127.0.0.1 by default) and mirrors a :class:`sim.kitchen.Kitchen` into it: the bodies as mesh nodes
-under ``/kitchen`` (see :mod:`server.viewer.bodies`); batter particles as the point cloud ``/batter``; the hand's path is ``/trajectory/chunk_<i>`` (see :mod:`server.viewer.trajectory`);
-alerts are red spheres ``/alerts/<i>`` with a child label; event labels are ``/events/<i>``.
+under ``/kitchen`` (see :mod:`server.viewer.bodies`); batter particles as the point cloud
+``/batter``; the hand's path as ``/trajectory/chunk_<i>`` (see :mod:`server.viewer.trajectory`);
+alerts as red spheres ``/alerts/<i>`` with a child label; event labels as ``/events/<i>``; the live
+scores in the GUI panel.
 
 viser sends a node's pose or property only when it is assigned: nodes are created once, and an
 update assigns only what moved. The viewer is not thread-bound; its public methods hold one lock.
