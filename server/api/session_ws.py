@@ -1,6 +1,7 @@
 """The WebSocket of a game session, ``/ws/sessions/{id}``, speaking :mod:`server.protocol`.
 
-The first message must be ``hello`` (anything else is answered ``hello_first``). A ``hello`` with
+The first message must be ``hello`` (anything else is answered ``hello_first``; a connection without
+one after :data:`HELLO_TIMEOUT_S` is closed). A ``hello`` with
 the session's token makes the connection the controller; a wrong token is refused with an
 ``not_authorised`` error and close code 1008 (policy violation); no token makes it a spectator,
 which receives state, events, alerts and the outcome, and whose control messages are answered
@@ -45,6 +46,8 @@ from server.sessions.ratelimit import TokenBucket
 
 router = APIRouter()
 
+HELLO_TIMEOUT_S = 30.0
+"""A connection that has not said ``hello`` this long after connecting is closed (policy)."""
 CLOSE_POLICY = 1008
 CLOSE_TRY_AGAIN = 1013
 CLOSE_PROTOCOL = 1002
@@ -120,8 +123,15 @@ class _Connection:
 
 
 async def _hello(conn: _Connection) -> Hello | None:
+    """The connection's ``hello`` (None when the client leaves or does not say it in time)."""
+    deadline = asyncio.get_running_loop().time() + HELLO_TIMEOUT_S
     while True:
-        raw = await conn.receive()
+        try:
+            async with asyncio.timeout_at(deadline):
+                raw = await conn.receive()
+        except TimeoutError:
+            await conn.refuse(ErrorCode.HELLO_FIRST, f"no hello within {HELLO_TIMEOUT_S:g} s", CLOSE_POLICY)
+            return None
         if raw is None:
             return None
         message = conn.parse(raw)

@@ -7,17 +7,22 @@ import multiprocessing
 
 import numpy as np
 import pytest
+from fastapi.testclient import TestClient
+from starlette.websockets import WebSocketDisconnect
 
 from predictor.online import first_trigger
 from predictor.segmentation import extract_segments
 from predictor.synthetic import make_dataset
 from predictor.training import OutcomePredictor
+from server.api import session_ws
+from server.app import create_app
 from server.protocol import parse_server_message
 from server.sessions.channel import PoseSlot
 from server.sessions.live import LivePredictor
 from server.sessions.messages import TaskSteps, outcome_message
 from server.sessions.ratelimit import TokenBucket
 from server.sessions.worker import CONTRIBUTED_DATASET, WorkerConfig, WorkerSession
+from server.settings import Settings
 from server.store import Store
 from sim.config import PhaseSelect
 from sim.episode import Event, EventKind, FailureKind, Outcome, Phase, PhaseResult, frame_arrays
@@ -194,3 +199,16 @@ def test_a_physics_blow_up_aborts_the_episode_with_its_reason_and_a_reset_plays_
         assert first.meta.dataset == CONTRIBUTED_DATASET and first.n_frames >= 6
     finally:
         store.close()
+
+
+def test_a_connection_that_never_says_hello_is_closed(tmp_path, monkeypatch):
+    monkeypatch.setattr(session_ws, "HELLO_TIMEOUT_S", 0.5)
+    with TestClient(create_app(Settings(data_dir=tmp_path, viewer_enabled=False))) as client:
+        created = client.post("/api/sessions", json={"nickname": "ann", "consent": False, "phase": "flip"})
+        assert created.status_code == 201
+        with client.websocket_connect(created.json()["ws_url"]) as ws:
+            error = ws.receive_json()
+            assert error["code"] == "hello_first" and error["fatal"]
+            with pytest.raises(WebSocketDisconnect) as closed:
+                ws.receive_json()
+            assert closed.value.code == 1008
