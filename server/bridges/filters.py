@@ -17,7 +17,7 @@ distorted); quaternions use the angular speed (rad/s) and move by slerp along th
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,8 +64,9 @@ class _Speed:
         return self.config.min_cutoff_hz + self.config.beta * self.value
 
 
-class OneEuroFilter:
-    """One-Euro filter of a vector signal ``(n,)`` sampled at times ``t`` (s, increasing)."""
+class _OneEuro:
+    """The filter's state and step, for a signal with a distance (for the speed) and a blend (the
+    low-pass step from the previous filtered value towards the new sample)."""
 
     def __init__(self, config: OneEuroConfig | None = None) -> None:
         self.config = config or OneEuroConfig()
@@ -73,45 +74,46 @@ class OneEuroFilter:
 
     def reset(self) -> None:
         """Forget the past: the next sample passes through unchanged."""
-        self._x: np.ndarray | None = None
+        self._value: np.ndarray | None = None
         self._t = 0.0
         self._speed = _Speed(self.config)
+
+    def _step(
+        self,
+        x: np.ndarray,
+        t: float,
+        distance: Callable[[np.ndarray, np.ndarray], float],
+        blend: Callable[[np.ndarray, np.ndarray, float], np.ndarray],
+    ) -> np.ndarray:
+        if self._value is None:
+            self._value, self._t = x.copy(), t
+            return self._value.copy()
+        dt = max(t - self._t, MIN_DT)
+        cutoff = self._speed.cutoff(distance(self._value, x) / dt, dt)
+        self._value = blend(self._value, x, smoothing_factor(cutoff, dt))
+        self._t = t
+        return self._value.copy()
+
+
+def _euclidean(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.linalg.norm(b - a))
+
+
+def _lerp(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
+    return a + s * (b - a)  # exactly a when b == a: a constant passes unchanged
+
+
+class OneEuroFilter(_OneEuro):
+    """One-Euro filter of a vector signal ``(n,)`` sampled at times ``t`` (s, increasing)."""
 
     def __call__(self, x: Sequence[float], t: float) -> np.ndarray:
         """Filter the sample ``x`` taken at time ``t`` (s); returns the filtered value ``(n,)``."""
-        x = np.asarray(x, dtype=np.float64)
-        if self._x is None:
-            self._x, self._t = x.copy(), t
-            return self._x.copy()
-        dt = max(t - self._t, MIN_DT)
-        delta = x - self._x
-        cutoff = self._speed.cutoff(float(np.linalg.norm(delta)) / dt, dt)
-        self._x = self._x + smoothing_factor(cutoff, dt) * delta
-        self._t = t
-        return self._x.copy()
+        return self._step(np.asarray(x, dtype=np.float64), t, _euclidean, _lerp)
 
 
-class OneEuroQuaternionFilter:
+class OneEuroQuaternionFilter(_OneEuro):
     """One-Euro filter of a unit quaternion (4,) wxyz sampled at times ``t`` (s, increasing)."""
-
-    def __init__(self, config: OneEuroConfig | None = None) -> None:
-        self.config = config or OneEuroConfig()
-        self.reset()
-
-    def reset(self) -> None:
-        """Forget the past: the next sample passes through unchanged."""
-        self._q: np.ndarray | None = None
-        self._t = 0.0
-        self._speed = _Speed(self.config)
 
     def __call__(self, q: Sequence[float], t: float) -> np.ndarray:
         """Filter the unit quaternion ``q`` (wxyz) taken at time ``t`` (s); returns a unit quaternion."""
-        q = np.asarray(q, dtype=np.float64)
-        if self._q is None:
-            self._q, self._t = q.copy(), t
-            return self._q.copy()
-        dt = max(t - self._t, MIN_DT)
-        cutoff = self._speed.cutoff(angle_between(self._q, q) / dt, dt)
-        self._q = slerp(self._q, q, smoothing_factor(cutoff, dt))
-        self._t = t
-        return self._q.copy()
+        return self._step(np.asarray(q, dtype=np.float64), t, angle_between, slerp)

@@ -14,7 +14,6 @@ field, and is skipped and counted. Latest wins: a tracker may write faster than 
 from __future__ import annotations
 
 import json
-import socket
 import sys
 import threading
 from typing import TextIO
@@ -23,6 +22,7 @@ from pydantic import ValidationError
 
 from server.bridges.client import InputSlot, PoseSample
 from server.bridges.errors import BridgeError
+from server.bridges.udp import UdpListener
 from server.protocol import Pose
 
 RESET = "reset"
@@ -108,36 +108,20 @@ class UdpSource(_Counter):
     def __init__(self, host: str, port: int, slot: InputSlot, err: TextIO | None = None) -> None:
         super().__init__(err or sys.stderr)
         self.slot = slot
-        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            self._sock.bind((host, port))
-        except OSError as exc:
-            self._sock.close()
-            raise BridgeError(f"cannot listen for poses on udp://{host}:{port} ({exc.strerror})") from None
-        self._sock.settimeout(0.1)
-        self.address = self._sock.getsockname()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="generic-udp", daemon=True)
+        self._listener = UdpListener(
+            host,
+            port,
+            "poses",
+            lambda data, sender: self.take(slot, data, f"datagram from {sender[0]}:{sender[1]}"),
+        )
+        self.address = self._listener.address
 
     def start(self) -> UdpSource:
-        self._thread.start()
+        self._listener.start()
         return self
 
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            try:
-                data, sender = self._sock.recvfrom(65536)
-            except TimeoutError:
-                continue
-            except OSError:
-                return
-            self.take(self.slot, data, f"datagram from {sender[0]}:{sender[1]}")
-
     def close(self) -> None:
-        self._stop.set()
-        if self._thread.is_alive():
-            self._thread.join(timeout=1.0)
-        self._sock.close()
+        self._listener.close()
 
 
 def parse_host_port(text: str) -> tuple[str, int]:

@@ -17,13 +17,13 @@ from __future__ import annotations
 import json
 import logging
 import math
-import socket
 import struct
 import threading
 import time
 from urllib.parse import urlsplit
 
 from server.bridges.errors import BridgeError
+from server.bridges.udp import UdpListener
 
 log = logging.getLogger(__name__)
 
@@ -72,27 +72,17 @@ class GloveReceiver:
 
     def __init__(self, host: str, port: int, clock=time.monotonic) -> None:
         self._clock = clock
-        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            self._sock.bind((host, port))
-        except OSError as exc:
-            self._sock.close()
-            raise BridgeError(
-                f"cannot listen for the glove on udp://{host}:{port} ({exc.strerror})"
-            ) from None
-        self._sock.settimeout(0.1)
-        self.address = self._sock.getsockname()
         self._lock = threading.Lock()
         self._values: tuple[float, float, float, float] | None = None
         self._at = 0.0
         self.received = 0
         self.bad = 0
         self._warned_at = -math.inf
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="glove", daemon=True)
+        self._listener = UdpListener(host, port, "the glove", lambda data, _sender: self.handle(data))
+        self.address = self._listener.address
 
     def start(self) -> GloveReceiver:
-        self._thread.start()
+        self._listener.start()
         return self
 
     def handle(self, data: bytes) -> None:
@@ -117,18 +107,5 @@ class GloveReceiver:
                 return None
             return self._values
 
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            try:
-                data = self._sock.recv(512)
-            except TimeoutError:
-                continue
-            except OSError:
-                return  # closed
-            self.handle(data)
-
     def close(self) -> None:
-        self._stop.set()
-        if self._thread.is_alive():
-            self._thread.join(timeout=1.0)
-        self._sock.close()
+        self._listener.close()

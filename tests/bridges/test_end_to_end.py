@@ -10,13 +10,13 @@ from __future__ import annotations
 import io
 import os
 import threading
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 from hydra_reports import RawController, encode_report
 from live_server import start_server
+from polling import wait_for
 from session_api import TIMEOUT_S, create_session
 from tcp_proxy import TcpProxy
 
@@ -93,22 +93,19 @@ class BridgeRun(threading.Thread):
         if isinstance(message, State):
             self.states.append(message)
 
-    def hand_reaches(self, target, tolerance: float = 0.015, timeout_s: float = TIMEOUT_S) -> bool:
+    def hand_reaches(self, target, tolerance: float = 0.015) -> bool:
         """Whether a state shows the hand within ``tolerance`` m of ``target`` before the timeout."""
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if self.states and np.linalg.norm(np.subtract(self.states[-1].hand.position, target)) < tolerance:
-                return True
-            time.sleep(0.05)
-        return False
+        return wait_for(
+            lambda: (
+                bool(self.states)
+                and np.linalg.norm(np.subtract(self.states[-1].hand.position, target)) < tolerance
+            ),
+            TIMEOUT_S,
+            0.05,
+        )
 
-    def said(self, text: str, timeout_s: float = TIMEOUT_S) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if text in self.out.getvalue():
-                return True
-            time.sleep(0.05)
-        return False
+    def said(self, text: str) -> bool:
+        return wait_for(lambda: text in self.out.getvalue(), TIMEOUT_S, 0.05)
 
 
 def test_the_hand_follows_a_fake_hydra_resumes_after_a_drop_and_a_lost_session_is_reported(tmp_path):

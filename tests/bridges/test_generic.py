@@ -5,9 +5,9 @@ from __future__ import annotations
 import io
 import json
 import socket
-import time
 
 import pytest
+from polling import wait_for
 
 from server.bridges.client import InputSlot, PoseSample
 from server.bridges.errors import BridgeError
@@ -58,9 +58,7 @@ def test_udp_source_takes_datagrams():
         sender.sendto(b"{}", source.address)
         sender.sendto(json.dumps(GOOD).encode(), source.address)
         sender.close()
-        deadline = time.monotonic() + 5.0
-        while source.accepted + source.skipped < 2 and time.monotonic() < deadline:
-            time.sleep(0.01)
+        assert wait_for(lambda: source.accepted + source.skipped == 2)
         assert slot.take().sample.grip == 0.5 and source.skipped == 1
         assert "datagram from 127.0.0.1:" in err.getvalue()
     finally:

@@ -5,9 +5,9 @@ from __future__ import annotations
 import logging
 import socket
 import struct
-import time
 
 import pytest
+from polling import wait_for
 
 from server.bridges.errors import BridgeError
 from server.bridges.glove import STALE_AFTER_S, GloveReceiver, parse_glove_datagram, parse_glove_url
@@ -58,9 +58,7 @@ def test_receiver_takes_the_newest_and_counts_bad_ones():
         for data in (b"[0.1, 0.1, 0.1, 0.1]", b"junk", b"[0.9, 0.8, 0.7, 0.6]"):
             sender.sendto(data, glove.address)
         sender.close()
-        deadline = time.monotonic() + 5.0
-        while glove.received + glove.bad < 3 and time.monotonic() < deadline:
-            time.sleep(0.01)
+        assert wait_for(lambda: glove.received + glove.bad == 3)
         assert glove.latest() == (0.9, 0.8, 0.7, 0.6)
         assert (glove.received, glove.bad) == (2, 1)
     finally:

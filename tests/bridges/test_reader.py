@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import os
-import threading
 
 import numpy as np
 import pytest
 from hydra_reports import RawController, encode_report
+from polling import wait_for
 
 from server.bridges.calibration import DOCK_POSITION, Calibration
 from server.bridges.client import InputSlot
@@ -17,15 +17,6 @@ from server.bridges.hydra import HydraReader, HydraTracker, capture_calibration,
 from server.bridges.hydra_report import MOTION_MODE_REPORT, HydraButton
 
 REF = (0.0, -0.3, -0.2)
-
-
-def wait_for(condition, timeout=10.0):
-    event = threading.Event()
-    for _ in range(int(timeout / 0.01)):
-        if condition():
-            return True
-        event.wait(0.01)
-    return False
 
 
 @pytest.fixture

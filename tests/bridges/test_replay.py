@@ -7,6 +7,7 @@ import threading
 import numpy as np
 import pytest
 from factories import make_events, make_frames, make_meta
+from polling import wait_for
 
 from server.bridges.client import InputSlot
 from server.bridges.errors import BridgeError
@@ -86,10 +87,7 @@ def test_replay_waits_for_the_connection_then_plays_every_frame_in_order(stored)
     try:
         assert not threading.Event().wait(0.2) and slot.all == []  # nothing before the welcome
         slot.connected.set()
-        for _ in range(500):
-            if slot.closed:
-                break
-            threading.Event().wait(0.01)
+        assert wait_for(lambda: slot.closed)
     finally:
         source.stop()
     assert slot.closed and source.played == 89
@@ -144,22 +142,13 @@ def test_replay_by_a_session_clock_waits_for_it(stored):
     try:
         assert not threading.Event().wait(0.1) and slot.all == []  # no state yet
         session_t[0] = 5.0  # the start: frame 0 goes out
-        for _ in range(500):
-            if slot.all:
-                break
-            threading.Event().wait(0.01)
+        assert wait_for(lambda: len(slot.all) == 1)
         session_t[0] = 5.5  # frames up to t = 0.5 s, i.e. 31 of them
-        for _ in range(500):
-            if len(slot.all) >= 31:
-                break
-            threading.Event().wait(0.01)
+        assert wait_for(lambda: len(slot.all) >= 31)
         threading.Event().wait(0.1)
         assert len(slot.all) == 31 and not slot.closed  # the session has not got further
         session_t[0] = 100.0
-        for _ in range(500):
-            if slot.closed:
-                break
-            threading.Event().wait(0.01)
+        assert wait_for(lambda: slot.closed)
     finally:
         source.stop()
     assert source.played == 89
