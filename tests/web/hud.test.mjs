@@ -6,6 +6,7 @@ import {
   alertText,
   connectionText,
   eventLabel,
+  formatScore,
   instructions,
   outcomeSummary,
   PHASE_GUIDE,
@@ -42,8 +43,15 @@ test("labels read as words", () => {
   assert.equal(eventLabel("cup_grasped"), "cup grasped");
   assert.equal(
     alertText({ segment: "flip", t: 3.21, score: 0.834, threshold: 0.5 }),
-    "flip predicted to fail at 3.2 s (score 0.83 > 0.50)",
+    "flip predicted to fail at 3.2 s (score 0.834 > 0.5)",
   );
+  assert.equal(
+    alertText({ segment: "flip", t: 9.7, score: 0.0041234, threshold: 0.0000372 }),
+    "flip predicted to fail at 9.7 s (score 0.00412 > 3.72e-5)",
+  );
+  assert.equal(formatScore(null), "–");
+  assert.equal(formatScore(0), "0");
+  assert.equal(formatScore(12.345), "12.3");
   assert.equal(connectionText({ state: "open", latency: 0.0123 }), "connected · 12 ms");
   assert.equal(connectionText({ state: "waiting", delay: 2 }), "reconnecting in 2.0 s");
   assert.equal(connectionText({ state: "closed" }), "disconnected");

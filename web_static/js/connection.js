@@ -28,7 +28,10 @@ export function smooth(previous, sample, weight = 0.2) {
 }
 
 /** Error codes after which reconnecting cannot help. */
-const FINAL_ERRORS = new Set(["session_ended", "not_authorised", "unsupported_version", "controller_taken"]);
+const FINAL_ERRORS = new Set(["session_ended", "not_authorised", "unsupported_version"]);
+/** `controller_taken` right after a drop or a reload is the old socket not yet gone: retried this many
+ * times (with the backoff) before it counts as final (the game is open in another tab). */
+export const TAKEN_RETRIES = 5;
 
 export class SessionConnection {
   /** `url`: the session's WebSocket URL; `token`: the control token (null to spectate);
@@ -46,6 +49,7 @@ export class SessionConnection {
     this.latency = null; // s, round trip
     this.stopped = false;
     this.finalError = null;
+    this.taken = 0; // controller_taken answers in a row
     this._timer = null;
     this._ping = null;
   }
@@ -62,7 +66,6 @@ export class SessionConnection {
     this.socket = socket;
     socket.addEventListener("open", () => {
       if (socket !== this.socket) return;
-      this.attempt = 0;
       this.send(helloMessage({ token: this.token, device: this.device, protocolVersion: this.protocolVersion }));
       this._ping = setInterval(() => this.send(pingMessage(performance.now() / 1000)), 1000);
       this._status("open");
@@ -80,7 +83,18 @@ export class SessionConnection {
         this.latency = smooth(this.latency, performance.now() / 1000 - message.client_time);
         this._status("open");
       }
-      if (message.type === "error" && FINAL_ERRORS.has(message.code)) this.finalError = message;
+      if (message.type === "welcome") {
+        // Only a welcome proves the session took us back: a socket that opens and is refused keeps
+        // the backoff growing.
+        this.attempt = 0;
+        this.taken = 0;
+      }
+      if (message.type === "error" && message.code === "controller_taken") {
+        this.taken += 1;
+        if (this.taken > TAKEN_RETRIES) this.finalError = message;
+      } else if (message.type === "error" && FINAL_ERRORS.has(message.code)) {
+        this.finalError = message;
+      }
       this.onMessage(message);
     });
     socket.addEventListener("close", () => {

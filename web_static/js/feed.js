@@ -17,15 +17,17 @@ export class SessionFeed {
   clear() {
     this.state = null;
     this.events = [];
-    this.seen = new Set();
+    this.seen = new Set(); // event kinds of this episode
+    this.phaseSeen = new Set(); // event kinds since the task entered its current phase
     this.alerts = [];
     this.outcome = null;
     this.threshold = null;
   }
 
-  /** Take one server message; returns what changed: a Set of "episode", "state", "event", "alert",
-   * "outcome", "error" (the page redraws just those). A new episode is seen in a welcome naming
-   * another episode or in an episode_started event. */
+  /** Take one server message; returns what changed: a Set of "episode", "history", "state", "event",
+   * "alert", "outcome", "error" (the page redraws just those). After every welcome the server sends
+   * the episode's events, alerts and outcome so far, so a welcome starts the lists afresh ("history");
+   * it is a new episode ("episode") when it names another one, or at an episode_started event. */
   apply(message, receivedAt = new Date()) {
     const changed = new Set();
     switch (message.type) {
@@ -33,13 +35,17 @@ export class SessionFeed {
         this.sessionId = message.session_id;
         this.role = message.role;
         this.viewerUrl = message.viewer_url;
+        this.clear();
+        changed.add("history");
         if (message.episode_id !== this.episodeId) {
           this.episodeId = message.episode_id;
-          this.clear();
           changed.add("episode");
         }
         break;
       case "state":
+        // A phase the task enters (again: a spatula put down unused is to be taken again) starts its
+        // steps afresh. The first state after a welcome keeps what the history told.
+        if (this.state !== null && message.phase !== this.state.phase) this.phaseSeen = new Set();
         this.state = message;
         changed.add("state");
         break;
@@ -51,6 +57,7 @@ export class SessionFeed {
         this.events.push({ ...message, receivedAt });
         this.events = this.events.slice(-MAX_ITEMS);
         this.seen.add(message.kind);
+        this.phaseSeen.add(message.kind);
         changed.add("event");
         break;
       case "alert":

@@ -72,11 +72,18 @@ export function formatSeconds(t) {
   return `${Number(t).toFixed(1)} s`;
 }
 
+/** A detector score as text with three significant digits (eq. 10's scores are often small). */
+export function formatScore(x) {
+  if (x === null || x === undefined || !Number.isFinite(x)) return "–";
+  if (x === 0) return "0";
+  return Math.abs(x) >= 0.001 ? String(Number(x.toPrecision(3))) : x.toExponential(2);
+}
+
 /** An alert's headline: which segment is predicted to fail, when, and by how much. */
 export function alertText(alert) {
   return (
     `${alert.segment} predicted to fail at ${formatSeconds(alert.t)} ` +
-    `(score ${alert.score.toFixed(2)} > ${alert.threshold.toFixed(2)})`
+    `(score ${formatScore(alert.score)} > ${formatScore(alert.threshold)})`
   );
 }
 

@@ -7,13 +7,15 @@ import { getJSON, request } from "./api.js";
 import { resolveWsUrl, SessionConnection } from "./connection.js";
 import { byId, clockTime, el, fillMapping } from "./dom.js";
 import { SessionFeed } from "./feed.js";
-import { alertText, connectionText, eventLabel, formatSeconds, instructions, outcomeSummary } from "./hud.js";
+import { alertText, connectionText, eventLabel, formatScore, formatSeconds, instructions, outcomeSummary } from "./hud.js";
 import { GamepadDevice, KeyboardDevice, MouseDevice } from "./input/devices.js";
 import { GAMEPAD_BINDINGS } from "./input/gamepad.js";
 import { KEY_BINDINGS } from "./input/keyboard.js";
 import { MOUSE_BINDINGS } from "./input/mouse.js";
+import { ReplayDevice } from "./input/replay.js";
 import { HandTarget } from "./input/target.js";
 import { XRDevice, xrMode } from "./input/webxr.js";
+import { clearViewer, showViewer } from "./viewer.js";
 import { addTwists } from "./pose.js";
 import { poseMessage, resetMessage } from "./protocol.js";
 
@@ -30,6 +32,8 @@ const page = {
   lastTick: null,
   devices: null,
   xr: null,
+  replay: new ReplayDevice(),
+  statusLog: [], // the connection's states, oldest first (the last 50)
 };
 
 // Exposed for the browser tests and for curious players: views of the page's state, and a way to
@@ -50,8 +54,16 @@ window.pancake = {
   get poseCount() {
     return page.seq;
   },
+  get statusLog() {
+    return [...page.statusLog];
+  },
   drop() {
     page.connection?.drop();
+  },
+  /** Play a command list ([{position, quaternion, grip}], `pancake play`'s command file form too), one
+   * command per 1/60 s of simulated time, instead of the live devices; resolves with the number played. */
+  replay(commands) {
+    return page.replay.start(commands, 1 / page.config.pose_rate_hz);
   },
 };
 
@@ -105,7 +117,7 @@ function enterGame() {
   byId("lobby").hidden = true;
   byId("game").hidden = false;
   byId("connection").hidden = false;
-  byId("viewer").src = page.session.viewer_url;
+  showViewer(byId("viewer"), byId("viewer-note"), page.session.viewer_url);
   page.feed = new SessionFeed();
   page.needsSync = true;
   page.connection?.close();
@@ -121,6 +133,7 @@ function enterGame() {
 }
 
 function onStatus(status) {
+  if (page.statusLog.at(-1) !== status.state) page.statusLog = [...page.statusLog, status.state].slice(-50);
   const badge = byId("connection");
   badge.dataset.state = status.state;
   badge.textContent = connectionText(status);
@@ -131,7 +144,7 @@ function endSession(error) {
   sessionStorage.removeItem(STORAGE_KEY);
   page.session = null;
   page.connection = null;
-  byId("viewer").src = "about:blank";
+  clearViewer(byId("viewer"), byId("viewer-note"));
   const why = error.code === "controller_taken" ? "this game is being played in another tab" : error.message;
   showLobby(`Your game has ended: ${why}. Start a new one.`);
 }
@@ -139,8 +152,9 @@ function endSession(error) {
 function onMessage(message) {
   const changed = page.feed.apply(message);
   if (message.type === "welcome") {
-    if (message.viewer_url && byId("viewer").getAttribute("src") !== message.viewer_url) {
-      byId("viewer").src = message.viewer_url;
+    if (message.viewer_url && message.viewer_url !== page.session.viewer_url) {
+      page.session.viewer_url = message.viewer_url;
+      showViewer(byId("viewer"), byId("viewer-note"), message.viewer_url);
     }
     page.session.episode_id = message.episode_id;
     sessionStorage.setItem(STORAGE_KEY, JSON.stringify(page.session));
@@ -154,10 +168,23 @@ function onMessage(message) {
     page.target.reset(message.hand);
     page.needsSync = false;
   }
+  if (message.type === "state" && page.replay.active) {
+    // A replay is paced by the simulation's clock: the next command goes out as soon as it is due.
+    const due = page.replay.at(message.t);
+    if (due?.fresh) {
+      page.target.place(due.command);
+      sendPose(due.command.grip);
+    }
+  }
   if (message.type === "error") console.warn(`server: ${message.code}: ${message.message}`);
-  if (changed.has("episode") || changed.has("state") || changed.has("event")) renderHud();
-  if (changed.has("episode") || changed.has("event")) renderEvents();
-  if (changed.has("episode") || changed.has("alert")) renderAlerts(changed.has("alert"));
+  if (changed.has("history")) {
+    byId("outcome").hidden = true; // the server sends it again if the episode is over
+    byId("alert-banner").hidden = true;
+  }
+  const lists = changed.has("episode") || changed.has("history");
+  if (lists || changed.has("state") || changed.has("event")) renderHud();
+  if (lists || changed.has("event")) renderEvents();
+  if (lists || changed.has("alert")) renderAlerts(changed.has("alert"));
   if (changed.has("outcome")) renderOutcome();
   if (changed.has("state")) renderScore();
 }
@@ -173,7 +200,7 @@ function renderAll() {
 
 function renderHud() {
   const state = page.feed.state;
-  const shown = instructions(state?.phase, page.feed.seen);
+  const shown = instructions(state?.phase, page.feed.phaseSeen);
   byId("phase-title").textContent = shown.title;
   byId("steps").replaceChildren(
     ...shown.steps.map((s) =>
@@ -215,7 +242,7 @@ function renderAlerts(fresh) {
 
 function renderScore() {
   const score = page.feed.state?.score;
-  byId("score").textContent = score === null || score === undefined ? "–" : score.toFixed(2);
+  byId("score").textContent = formatScore(score);
   const bar = byId("score-bar");
   const threshold = page.feed.threshold;
   // Full bar at the alert threshold once it is known (from the first alert), else at 1.
@@ -249,7 +276,7 @@ function tick() {
   page.lastTick = now;
   const { keyboard, mouse, gamepad } = page.devices;
   const target = page.target;
-  if (!target.ready || !page.connection?.open) return;
+  if (!target.ready || !page.connection?.open || page.replay.active) return;
   if (page.xr?.target) {
     target.place(page.xr.target);
   } else {
@@ -257,8 +284,11 @@ function tick() {
     const { dp, dr } = mouse.take();
     target.nudge(dp, dr);
   }
-  const grip = Math.max(keyboard.grip, gamepad.grip, page.xr?.grip ?? 0);
-  page.connection.send(poseMessage(page.seq++, now, target.pose, grip));
+  sendPose(Math.max(keyboard.grip, gamepad.grip, page.xr?.grip ?? 0));
+}
+
+function sendPose(grip) {
+  page.connection.send(poseMessage(page.seq++, performance.now() / 1000, page.target.pose, grip));
   renderTarget();
 }
 
@@ -326,7 +356,7 @@ async function main() {
     page.connection?.close();
     sessionStorage.removeItem(STORAGE_KEY);
     page.session = null;
-    byId("viewer").src = "about:blank";
+    clearViewer(byId("viewer"), byId("viewer-note"));
     showLobby();
     try {
       await request("DELETE", `/api/sessions/${session.session_id}`, {

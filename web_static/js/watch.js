@@ -5,7 +5,8 @@ import { getJSON } from "./api.js";
 import { resolveWsUrl, SessionConnection } from "./connection.js";
 import { byId, clockTime, el } from "./dom.js";
 import { SessionFeed } from "./feed.js";
-import { alertText, connectionText, eventLabel, formatSeconds, instructions } from "./hud.js";
+import { alertText, connectionText, eventLabel, formatScore, formatSeconds, instructions } from "./hud.js";
+import { showViewer } from "./viewer.js";
 
 /** Seconds between refreshes of the list of live sessions. */
 const REFRESH_S = 3;
@@ -23,18 +24,22 @@ function createCard(info) {
     score: el("p", { class: "status-line" }, "Live score: –"),
     alerts: el("ul", { class: "alerts" }),
     events: el("ol", { class: "events", reversed: true }),
+    viewer: el("iframe", { title: `${info.nickname}'s kitchen`, hidden: true }),
+    viewerNote: el("p", { class: "hint", hidden: true }),
   };
   const card = el(
     "article",
     { class: "card session-card", dataset: { session: info.session_id } },
     el("header", {}, parts.title, parts.meta),
-    el("iframe", { src: info.viewer_url, title: `${info.nickname}'s kitchen`, loading: "lazy" }),
+    parts.viewer,
+    parts.viewerNote,
     parts.phase,
     parts.score,
     parts.alerts,
     parts.events,
     parts.connection,
   );
+  showViewer(parts.viewer, parts.viewerNote, info.viewer_url);
   const feed = new SessionFeed();
   const connection = new SessionConnection(resolveWsUrl(info.ws_url, location.href), {
     device: "generic",
@@ -47,14 +52,15 @@ function createCard(info) {
 
 function render(parts, feed, changed) {
   const state = feed.state;
-  if (changed.has("state") || changed.has("event") || changed.has("episode")) {
-    const shown = instructions(state?.phase, feed.seen);
+  const lists = changed.has("episode") || changed.has("history");
+  if (lists || changed.has("state") || changed.has("event")) {
+    const shown = instructions(state?.phase, feed.phaseSeen);
     const current = shown.steps.find((s) => s.current);
     parts.phase.textContent = `${shown.title}${current ? ` — ${current.text}` : ""} · ${formatSeconds(state?.t ?? 0)}`;
     const score = state?.score;
-    parts.score.textContent = `Live score: ${score == null ? "–" : score.toFixed(2)}`;
+    parts.score.textContent = `Live score: ${formatScore(score)}`;
   }
-  if (changed.has("event") || changed.has("episode")) {
+  if (lists || changed.has("event")) {
     parts.events.replaceChildren(
       ...feed.events
         .slice(-EVENTS_SHOWN)
@@ -62,7 +68,7 @@ function render(parts, feed, changed) {
         .map((e) => el("li", {}, el("time", {}, formatSeconds(e.t)), " ", eventLabel(e.kind))),
     );
   }
-  if (changed.has("alert") || changed.has("episode")) {
+  if (lists || changed.has("alert")) {
     parts.alerts.replaceChildren(
       ...feed.alerts
         .slice()
