@@ -61,6 +61,15 @@ class FluidConfig:
     dfsph_divergence_tolerance: float = 0.001  # DFSPH: mean relative density change per substep [1]
     dfsph_min_iterations: int = 0  # per solve, after the warm start (which may already meet the tolerance)
     dfsph_max_iterations: int = 100  # per solve [1]
+    # DFSPH: largest approach speed one substep's correction may undo [m/s]. A particle squeezed more
+    # than its neighbours is kicked at ~error * h / dt, and a faster flow takes a shorter CFL step, so
+    # the kick grows as the step shrinks (a jet poured from 35 cm ran away to 40 km/s in a few
+    # substeps unbounded). Bounded, a large compression is undone over a few substeps.
+    # It must exceed the flow's impact speeds (a 1 m dam break's surge: 4.4 m/s).
+    dfsph_max_correction_speed: float = 5.0  # [m/s]
+    # DFSPH: kernel gradient of the solves, "poly6" (fewest iterations: the kitchen) or "spiky" (no
+    # clumping in violent flows: the dam break), see fluid.dfsph
+    dfsph_gradient: str = "poly6"
     viscosity_sweeps: int = 3  # Jacobi sweeps of the implicit viscosity step per substep [1]
     wall_margin: float = 0.9  # closest approach of a particle centre to a static wall, in radii [1]
     surface_threshold: float = 0.32  # colour-gradient threshold |n| * h above which sigma acts [1]
@@ -83,6 +92,7 @@ class FluidConfig:
             "pcisph_tolerance",
             "dfsph_tolerance",
             "dfsph_divergence_tolerance",
+            "dfsph_max_correction_speed",
             "surface_threshold",
             "wall_margin",
         ):
@@ -126,6 +136,10 @@ class FluidConfig:
             raise ValueError(
                 f"FluidConfig.domain_min/domain_max: {self.grid_dims} grid cells exceed 2^31; "
                 "shrink the domain or enlarge particle_radius"
+            )
+        if self.dfsph_gradient not in ("poly6", "spiky"):
+            raise ValueError(
+                f"FluidConfig.dfsph_gradient must be 'poly6' or 'spiky', got {self.dfsph_gradient!r}"
             )
         if self.arch not in (None, "cpu", "cuda"):
             raise ValueError(f"FluidConfig.arch must be 'cpu', 'cuda' or None, got {self.arch!r}")

@@ -14,10 +14,13 @@ and the velocity update ``dv_i = -dt [sum_j m_j (kappa_i/rho_i + kappa_j/rho_j) 
 kappa_i/rho_i (sum_b psi_b grad W_ib + G_i)]``. Each solve starts from a share of the previous
 substep's total stiffness (a warm start, B&K 2017), so a settled fluid needs about one iteration.
 
-The gradient is that of the density kernel (poly6, eq. 4), so the predicted density change is the
-exact time derivative of the summed density and each solve a Jacobi iteration on a symmetric system.
-(With the spiky gradient of eq. 5 instead, the rate no longer matches the summed density and the
-density solve needs twice the iterations.) Stable for ``dt <= cfl * 2r / v_max`` (no sound speed):
+The gradient (``FluidConfig.dfsph_gradient``) is either the density kernel's (poly6, eq. 4): the
+predicted density change is then the exact time derivative of the summed density and a settled
+fluid needs the fewest iterations, but close pairs barely repel, so violent flows clump (a 1 m dam
+break peaks at 27 % compression); or the spiky kernel's, as for the paper's pressure force (eq. 5):
+the rate then only approximates the summed density's (about twice the iterations at rest), but
+pairs repel at any distance (the dam break peaks at 4 %). Either way each solve is a Jacobi
+iteration on a symmetric system. Stable for ``dt <= cfl * 2r / v_max`` (no sound speed):
 about 20 times the WCSPH substep at the kitchen's speeds.
 """
 
@@ -26,7 +29,17 @@ import taichi as ti
 
 from . import stages
 from .forces import colour_gradient, forces_at, viscosity_jacobi, viscosity_reaction, wall_fraction
-from .kernels import lattice_offsets, poly6, poly6_grad, poly6_grad_np, vec3, wall_slice_poly6
+from .kernels import (
+    lattice_offsets,
+    poly6,
+    poly6_grad,
+    poly6_grad_np,
+    spiky_grad,
+    spiky_grad_np,
+    vec3,
+    wall_slice_poly6,
+    wall_slice_spiky,
+)
 from .state import FluidState
 from .walls import box_face
 from .wcsph import WCSPHSolver
@@ -39,11 +52,6 @@ WARM_START = 0.5
 # surface, where the divergence estimate is one-sided: it is left out of the divergence solve
 # (as SPlisHSPlasH does with 20 for a 2-spacing support in 3D) [1].
 MIN_DIVERGENCE_NEIGHBOURS = 20.0
-# Largest approach speed one substep's correction may undo [m/s]. A particle squeezed by a few per
-# cent more than its neighbours would otherwise be kicked at ~error * h / dt, and since a faster
-# flow takes a shorter CFL step, that kick grows as the step shrinks: a jet pouring from 35 cm ran
-# away to 40 km/s within a few substeps. Bounded, a large compression is undone over a few substeps.
-MAX_CORRECTION_SPEED = 1.0
 # Neighbours of a particle in a full lattice neighbourhood (2-spacing support) [1].
 LATTICE_NEIGHBOURS = 32.0
 # Floor of alpha's denominator, as a share of a full lattice neighbourhood's [1]. A particle with a
@@ -52,8 +60,14 @@ DEN_FLOOR = 0.5
 
 
 @ti.func
-def _grad(r: vec3, h: ti.f32) -> vec3:
-    return poly6_grad(r, r.dot(r), h)
+def _grad(st: ti.template(), r: vec3, h: ti.f32) -> vec3:
+    """The solves' kernel gradient (FluidConfig.dfsph_gradient) [1/m^4]."""
+    g = ti.Vector([0.0, 0.0, 0.0])
+    if ti.static(st.dfsph_spiky):  # noqa: SIM108 (a compile-time branch: only one side is compiled)
+        g = spiky_grad(r, r.norm(), h)
+    else:
+        g = poly6_grad(r, r.dot(r), h)
+    return g
 
 
 @ti.func
@@ -65,7 +79,8 @@ def _wall_gradient(st: ti.template(), xi: vec3) -> vec3:
         for f in range(6):
             d, nrm, act = box_face(xi, st.box_lo[w], st.box_hi[w], st.box_kind[w], f)
             if act == 1 and d < st.h:
-                g -= st.rho0 * st.wall_scale * wall_slice_poly6(d, st.h) * nrm
+                a = wall_slice_spiky(d, st.h) if ti.static(st.dfsph_spiky) else wall_slice_poly6(d, st.h)
+                g -= st.rho0 * st.wall_scale * a * nrm
     return g
 
 
@@ -84,7 +99,7 @@ def _density_and_factor(st: ti.template(), i: ti.i32, nb: ti.i32, floor: ti.f32)
         r = xi - st.x[st.nbl[i, k]]
         r2 = r.dot(r)
         rho += st.mass * poly6(r2, h)
-        g = st.mass * poly6_grad(r, r2, h)
+        g = st.mass * _grad(st, r, h)
         s += g
         s2 += g.dot(g)
     for k in range(st.bnbc[i]):
@@ -92,7 +107,7 @@ def _density_and_factor(st: ti.template(), i: ti.i32, nb: ti.i32, floor: ti.f32)
         r = xi - st.bx[b]
         r2 = r.dot(r)
         rho += st.bpsi[b] * poly6(r2, h)
-        s += st.bpsi[b] * poly6_grad(r, r2, h)
+        s += st.bpsi[b] * _grad(st, r, h)
     wf = wall_fraction(st, xi)
     rho += st.rho0 * wf
     st.rho[i] = rho
@@ -121,11 +136,11 @@ def _density_rate(st: ti.template(), i: ti.i32) -> ti.f32:
     for k in range(st.nbc[i]):
         j = st.nbl[i, k]
         r = xi - st.x[j]
-        d += st.mass * (vi - st.v[j]).dot(_grad(r, h))
+        d += st.mass * (vi - st.v[j]).dot(_grad(st, r, h))
     for k in range(st.bnbc[i]):
         b = st.bnbl[i, k]
         r = xi - st.bx[b]
-        d += st.bpsi[b] * (vi - st.bv[b]).dot(_grad(r, h))
+        d += st.bpsi[b] * (vi - st.bv[b]).dot(_grad(st, r, h))
     return d
 
 
@@ -141,12 +156,12 @@ def _kick(st: ti.template(), i: ti.i32, dt: ti.f32, wscale: ti.f32):
     for k in range(st.nbc[i]):
         j = st.nbl[i, k]
         r = xi - st.x[j]
-        dv -= st.mass * (ki + st.kap[j] / st.rho[j]) * _grad(r, h)
+        dv -= st.mass * (ki + st.kap[j] / st.rho[j]) * _grad(st, r, h)
     if ki != 0.0:
         for k in range(st.bnbc[i]):
             b = st.bnbl[i, k]
             r = xi - st.bx[b]
-            a = -st.bpsi[b] * ki * _grad(r, h)
+            a = -st.bpsi[b] * ki * _grad(st, r, h)
             dv += a
             body = st.bbody[b]
             f_body = -wscale * st.mass * dt * a
@@ -166,8 +181,8 @@ def _residual(st: ti.template(), i: ti.i32, dt: ti.f32, density: ti.template()) 
         e = ti.max(st.rho[i] + dt * rate - st.rho0, 0.0)  # predicted compression at the end [kg/m^3]
     elif st.div_on[i] != 0:
         e = ti.max(rate, 0.0) * dt  # compression the divergence would cause [kg/m^3]
-    # Correct at most what MAX_CORRECTION_SPEED undoes in one substep; the rest in the next ones.
-    e_fix = ti.min(e, st.rho0 * MAX_CORRECTION_SPEED * dt / st.h)
+    # Correct at most what the largest correction speed undoes in one substep; the rest later.
+    e_fix = ti.min(e, st.rho0 * st.max_correction_speed * dt / st.h)
     st.kap[i] = e_fix * st.alpha[i] / (dt * dt)
     return e / st.rho0
 
@@ -192,7 +207,7 @@ class DFSPHSolver(WCSPHSolver):
     ):
         super().__init__(st, viscosity_sweeps)
         off = lattice_offsets(spacing, st.h)
-        g = st.mass * poly6_grad_np(off, st.h)
+        g = st.mass * (spiky_grad_np(off, st.h) if st.dfsph_spiky else poly6_grad_np(off, st.h))
         self.den_floor = DEN_FLOOR * float(np.sum(g * g))  # [kg^2/m^8]
         self.tolerance = tolerance
         self.divergence_tolerance = divergence_tolerance
@@ -271,6 +286,8 @@ class DFSPHSolver(WCSPHSolver):
         ti.loop_config(serialize=st.serial)
         for i in range(n):
             st.kstore[1, i] = st.ksum[i] * dt * dt
+            # the pressure both solves applied: p = kappa rho (their update is eq. 5's symmetric form)
+            st.p[i] = (st.kstore[0, i] / (dt * dt) + st.ksum[i]) * st.rho[i]
             stages.integrate(st, i, dt, ti.Vector([0.0, 0.0, 0.0]), st.rho[i])
         return stages.finish_substep(st, n)
 

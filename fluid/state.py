@@ -67,6 +67,8 @@ class FluidState:
         self.dims = tuple(int(d) for d in cfg.grid_dims)
         self.max_nb = int(cfg.max_neighbors)
         self.max_bnb = int(cfg.max_boundary_neighbors)
+        self.max_correction_speed = float(cfg.dfsph_max_correction_speed)  # [m/s]
+        self.dfsph_spiky = cfg.dfsph_gradient == "spiky"
         # One CPU thread: run every loop serially on the calling thread. A parallel loop hands its
         # work to the thread pool even for one thread, a wake-up per loop (several per substep) that
         # costs more than a thousand particles' work on a loaded machine.

@@ -76,6 +76,12 @@ def _wall_scale(spacing: float, h: float, lattice_w: float) -> float:
     return float(missing / (c * (f(h) - f(d))))
 
 
+# Every world's device state and solver, kept alive for the process's lifetime: Taichi keys the
+# kernels it compiled for a ``ti.data_oriented`` object by the object's id, so a new object that
+# reused a freed one's id would run the old kernels on the old (destroyed) fields. The fields
+# themselves are freed by close(); only these small Python shells stay.
+_KEEP_ALIVE: list[object] = []
+
 _REORDER_MIN = 4000  # particles above which each step sorts them by cell (below, all fits in cache)
 _MAX_SUBSTEPS = 100_000  # per step; beyond this a CFL-adaptive step is a runaway
 
@@ -120,6 +126,7 @@ class FluidWorld:
                 self._st, cfg.viscosity_sweeps, cfg.spacing, cfg.pcisph_tolerance, cfg.pcisph_min_iterations,
                 cfg.pcisph_max_iterations,
             )  # fmt: skip
+        _KEEP_ALIVE.extend((self._st, self._solver))
         bcap = cfg.boundary_capacity
         self._bx_body_host = np.zeros((bcap, 3), dtype=np.float32)
         self._bbody_host = np.zeros(bcap, dtype=np.int32)
@@ -424,7 +431,8 @@ class FluidWorld:
         return self._st.rho.to_numpy()[: self._n].astype(np.float64)
 
     def pressures(self) -> np.ndarray:
-        """Pressures (n,) [Pa] of the last substep (WCSPH: k (rho - rho0)+; PCISPH: converged)."""
+        """Pressures (n,) [Pa] of the last substep (WCSPH: k (rho - rho0)+; PCISPH: converged; DFSPH:
+        kappa rho, both solves' stiffness)."""
         return self._st.p.to_numpy()[: self._n].astype(np.float64)
 
     def neighbor_lists(self) -> tuple[np.ndarray, np.ndarray]:

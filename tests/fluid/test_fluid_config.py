@@ -63,6 +63,8 @@ def test_config_defaults_and_derived_sizes():
         ("dfsph_divergence_tolerance", float("nan")),
         ("dfsph_min_iterations", -1),
         ("dfsph_max_iterations", 0),
+        ("dfsph_gradient", "cubic"),
+        ("dfsph_max_correction_speed", -1.0),
     ],
 )
 def test_config_rejects_bad_values_naming_the_field(field, value):
