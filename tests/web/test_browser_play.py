@@ -183,6 +183,13 @@ def test_a_game_played_with_the_keys_grasps_the_spatula_pushes_the_pancake_off_a
     page.goto(f"{server.base_url}/")
     page.wait_for_selector("#lobby-form")
     page.screenshot(path=artifacts / "lobby.png")
+    # A nickname the server would refuse is stopped in the lobby, with the browser's own message.
+    before = httpx.get(f"{server.base_url}/api/sessions", timeout=TIMEOUT_S).json()
+    page.fill("#nickname", "no <tags>")
+    page.click("#start")
+    assert page.evaluate("document.getElementById('nickname').validity.patternMismatch")
+    assert page.is_visible("#lobby") and page.is_hidden("#game")
+    assert httpx.get(f"{server.base_url}/api/sessions", timeout=TIMEOUT_S).json() == before
     session_id = start_game(page, server)
     try:
         first_episode = httpx.get(f"{server.base_url}/api/sessions/{session_id}", timeout=TIMEOUT_S).json()
