@@ -2,7 +2,9 @@
 against the same computation through sklearn's per-call ``predict`` on one row.
 
 Run: ``python benchmarks/predictor_online.py`` (trains on a synthetic flip set first, ~10 s).
-Goal: <= 50 microseconds per frame.
+Goal: <= 50 microseconds per frame. The packaged default flip model (``predictor/models/flip.npz``,
+trained on scripted flips) is timed on the same frames. Times are this process's CPU time
+(``time.process_time``), so a machine shared with other jobs does not count their share.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ import time
 
 from scipy.stats import norm
 
-from predictor import OutcomePredictor, extract_segments
+from predictor import OutcomePredictor, default_model_path, extract_segments, load_detector
 from predictor.features import CausalFeatureFilter
 from predictor.synthetic import make_dataset
 
@@ -26,30 +28,44 @@ def main() -> None:
     )
     frames = [(p, e) for seg in segments[:10] for p, e in zip(seg.pos, seg.euler, strict=True)]
 
+    fast_us = per_frame_us(spec, frames)
+
+    # the same per-frame work through sklearn, one row per call
+    filt = CausalFeatureFilter(spec.rate_hz, spec.window, spec.polyorder)
+    n_slow = 150
+    start = time.process_time()
+    for t, (p, e) in enumerate(frames[:n_slow], start=1):
+        x = ((filt.push(p, e) - model.scaler_.mean_) / model.scaler_.scale_)[None, :]
+        score = 0.0
+        for (_, _, est), acc, mu in zip(model.detectors_, model.acc_, model.mu_, strict=True):
+            score += acc * est.predict(x)[0] * norm.pdf(t, mu, model.sigma_)
+    slow_us = (time.process_time() - start) / n_slow * 1e6
+    print(f"online detector: {fast_us:.1f} us/frame (goal <= 50 us) over {len(frames)} frames")
+    print(f"sklearn per call: {slow_us:.0f} us/frame; ratio sklearn/fast = {slow_us / fast_us:.0f}x")
+    packaged = default_model_path("flip")
+    if packaged is not None:
+        default = load_detector(packaged)
+        kinds = ", ".join(f"{k}@{s + 1}" for k, s in zip(default.kinds, default.states, strict=True))
+        default_us = per_frame_us(default, frames)
+        print(
+            f"packaged default flip model ({kinds}): {default_us:.1f} us/frame (goal <= 50 us); "
+            f"ratio to the synthetic model = {default_us / fast_us:.2f}"
+        )
+
+
+def per_frame_us(spec, frames) -> float:
+    """Best of 5 passes over ``frames`` of the online detector's cost per frame, in microseconds."""
     detector = spec.new_session()
     for p, e in frames[:200]:
         detector.push(p, e)
     best = float("inf")
     for _ in range(5):
         detector.reset()
-        start = time.perf_counter()
+        start = time.process_time()
         for p, e in frames:
             detector.push(p, e)
-        best = min(best, (time.perf_counter() - start) / len(frames))
-    fast_us = best * 1e6
-
-    # the same per-frame work through sklearn, one row per call
-    filt = CausalFeatureFilter(spec.rate_hz, spec.window, spec.polyorder)
-    n_slow = 150
-    start = time.perf_counter()
-    for t, (p, e) in enumerate(frames[:n_slow], start=1):
-        x = ((filt.push(p, e) - model.scaler_.mean_) / model.scaler_.scale_)[None, :]
-        score = 0.0
-        for (_, _, est), acc, mu in zip(model.detectors_, model.acc_, model.mu_, strict=True):
-            score += acc * est.predict(x)[0] * norm.pdf(t, mu, model.sigma_)
-    slow_us = (time.perf_counter() - start) / n_slow * 1e6
-    print(f"online detector: {fast_us:.1f} us/frame (goal <= 50 us) over {len(frames)} frames")
-    print(f"sklearn per call: {slow_us:.0f} us/frame; ratio sklearn/fast = {slow_us / fast_us:.0f}x")
+        best = min(best, (time.process_time() - start) / len(frames))
+    return best * 1e6
 
 
 if __name__ == "__main__":
