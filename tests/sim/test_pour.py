@@ -56,6 +56,13 @@ def off_griddle_pour():
     kitchen.close()
 
 
+@pytest.fixture(scope="module")
+def high_pour():
+    kitchen, result, loads = pour((0.0, 0.0), 0.35, cook_wait=2.0)
+    yield kitchen, result, loads
+    kitchen.close()
+
+
 def test_good_pour_forms_a_pancake_of_the_expected_size(good_pour):
     kitchen, result, _ = good_pour
     assert result.outcome is Outcome.OK, result
@@ -93,3 +100,14 @@ def test_pouring_off_the_griddle_spills_and_misses(off_griddle_pour):
     assert st.fluid_spilled > 0.5 * st.fluid_total
     assert EventKind.BATTER_SPILLED in [e.kind for e in kitchen.events]
     assert not st.pancake_present
+
+
+def test_pouring_from_too_high_splashes_and_fails(high_pour):
+    """Batter falling 35 cm lands at ~2.6 m/s and splashes past the griddle's edge: the physics, not
+    the script, makes it a failed pour (which failure depends on how far the splash carries)."""
+    kitchen, result, _ = high_pour
+    assert result.outcome is Outcome.FAILED, result
+    assert result.failure in (FailureKind.MISSED_GRIDDLE, FailureKind.SPILLED, FailureKind.TORN), result
+    st = kitchen.state
+    assert st.fluid_spilled > 0
+    assert EventKind.PHYSICS_ERROR not in [e.kind for e in kitchen.events]
