@@ -76,7 +76,12 @@ def _live(request: Request, session_id: str) -> Session:
     return session
 
 
-@router.post("", status_code=status.HTTP_201_CREATED, response_model=SessionCreated)
+@router.post(
+    "",
+    status_code=status.HTTP_201_CREATED,
+    response_model=SessionCreated,
+    responses={503: {"description": "The server runs its maximum of sessions; retry after Retry-After s"}},
+)
 async def create_session(body: SessionCreate, request: Request, response: Response) -> SessionCreated:
     """Start a game session (503 with Retry-After when the server is full)."""
     spec = SessionSpec(
@@ -108,13 +113,20 @@ async def list_sessions(request: Request) -> list[dict]:
     return [s.public() for s in _manager(request).list()]
 
 
-@router.get("/{session_id}", response_model=SessionInfo)
+@router.get("/{session_id}", response_model=SessionInfo, responses={404: {"description": "No live session"}})
 async def get_session(session_id: str, request: Request) -> dict:
     """One live session (404 when it does not exist or has ended)."""
     return _live(request, session_id).public()
 
 
-@router.delete("/{session_id}", status_code=status.HTTP_202_ACCEPTED)
+@router.delete(
+    "/{session_id}",
+    status_code=status.HTTP_202_ACCEPTED,
+    responses={
+        401: {"description": "Missing or wrong session token"},
+        404: {"description": "No live session"},
+    },
+)
 async def end_session(
     session_id: str, request: Request, authorization: Annotated[str | None, Header()] = None
 ) -> dict[str, str]:
