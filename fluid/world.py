@@ -144,6 +144,17 @@ class FluidWorld:
         self.time = 0.0  # simulated time [s]
         self.step_count = 0  # number of step() calls
 
+    def clear(self) -> None:
+        """Remove every particle and forget the motion (time, speeds, the solvers' warm starts);
+        static boxes and bodies stay. Reusing a world this way skips compiling its kernels again."""
+        self._n = 0
+        self._xv = None
+        self._vmax = self._last_dt = 0.0
+        self.time = 0.0
+        self.step_count = 0
+        for f in (self._st.kstore, self._st.p, self._st.v):
+            f.fill(0.0)
+
     def close(self) -> None:
         """Free this world's device memory now (otherwise when it is garbage collected)."""
         self._st.destroy()

@@ -139,3 +139,17 @@ def test_body_pose_moves_on_with_the_body_velocity():
     assert quat == pytest.approx([np.cos(0.005), 0.0, 0.0, np.sin(0.005)])
     with pytest.raises(ValueError, match="unknown body"):
         w.body_pose(3)
+
+
+def test_clear_empties_the_world_for_reuse():
+    w = FluidWorld(small_config(solver=fluid.SolverKind.DFSPH))
+    w.add_static_box_boundary((-0.05, -0.05, -0.02), (0.05, 0.05, 0.0), inside=False)
+    w.emit_box((0.0, 0.0, 0.0), (0.02, 0.02, 0.02))
+    for _ in range(4):
+        w.step(1 / 240)
+    w.clear()
+    assert w.num_particles == 0 and w.time == 0.0 and w.step_count == 0 and len(w.positions()) == 0
+    n = w.emit_box((0.0, 0.0, 0.0), (0.02, 0.02, 0.02))
+    assert np.allclose(w.velocities(), 0.0)
+    info = w.step(1 / 240)
+    assert w.num_particles == n and info.max_speed < 0.1
