@@ -25,14 +25,20 @@ from sim.transforms import conjugate, from_axis_angle, matrix, multiply, normali
 
 CUP_WALL_FRICTION = 0.1
 """Scale of the fluid's viscous drag on the cup wall (0 free slip, 1 no-slip)."""
-SLEEP_SPEED = 0.01
-"""m/s; the fluid sleeps while its fastest particle is slower than this and the cup rests."""
+SLEEP_SPEED = 0.03
+"""m/s; the fluid sleeps while its fastest particle is slower than this and the cup rests (a resting
+batter's solver jitter is 1-3 cm/s)."""
 SLEEP_CUP_SPEED = 0.002
 """m/s, the cup's speed below which it counts as resting."""
 SLEEP_CUP_SPIN = 0.02
 """rad/s, the cup's angular speed below which it counts as resting."""
 ON_GRIDDLE_HEIGHT = 0.025
 """m above the griddle top below which batter over the griddle counts as on it."""
+
+_IDLE_WORLDS: dict[tuple, list] = {}
+"""Emptied fluid worlds by (fluid config, griddle, cup): a Taichi world compiles its kernels once
+(seconds), so a kitchen reset reuses the last episode's instead of building a new one. At most as
+many are kept as batters were alive at once."""
 
 
 class Batter:
@@ -60,21 +66,27 @@ class Batter:
             boundary_capacity=len(cup_points),
             max_bodies=1,
         )
-        self.world = fluid.FluidWorld(fcfg)
-        w = self.world
-        self.spacing = float(w.spacing)
-        self.particle_volume = float(w.particle_volume)
         gx, gy = sc.griddle_size
-        w.add_static_box_boundary(
-            (-0.5 * gx, -0.5 * gy, sc.counter_top_z), (0.5 * gx, 0.5 * gy, 0.0), inside=False
-        )
-        # No counter boundary: batter that falls past the griddle is counted as spilled and removed
-        # before it reaches the counter, and a counter wall under the cup would double the boundary
-        # density at the cup's bottom.
+        self._key = (fcfg, gx, gy, sc.counter_top_z, cc.radius, cc.height)
         self.cup = cup
         self.cfg = cfg
-        # A glazed cup: batter slips along its wall (the boundary's drag scale; 1 would be no-slip).
-        self.cup_id = w.add_rigid_body("cup", cup_points, friction=CUP_WALL_FRICTION)
+        pooled = _IDLE_WORLDS.get(self._key)
+        if pooled:  # a kitchen reset: the last episode's world, emptied, with its kernels compiled
+            self.world = w = pooled.pop()
+            self.cup_id = 0
+        else:
+            self.world = w = fluid.FluidWorld(fcfg)
+            w.add_static_box_boundary(
+                (-0.5 * gx, -0.5 * gy, sc.counter_top_z), (0.5 * gx, 0.5 * gy, 0.0), inside=False
+            )
+            # No counter boundary: batter that falls past the griddle is counted as spilled and
+            # removed before it reaches the counter, and a counter wall under the cup would double
+            # the boundary density at the cup's bottom.
+            # A glazed cup: batter slips along its wall (the boundary's drag scale; 1 is no-slip).
+            self.cup_id = w.add_rigid_body("cup", cup_points, friction=CUP_WALL_FRICTION)
+            w.warm_up()  # compile now, at the kitchen's reset, not in the middle of the first pour
+        self.spacing = float(w.spacing)
+        self.particle_volume = float(w.particle_volume)
         self._sync_cup()
         origin, _ = cup.pose()
         # A full spacing clear of the cup's boundary particles (emit_cylinder keeps centres half a
@@ -82,7 +94,6 @@ class Batter:
         self.initial_particles = w.emit_cylinder(
             origin + np.array([0.0, 0.0, self.spacing]), cc.radius - 0.5 * self.spacing, bc.fill_height
         )
-        w.warm_up()  # compile now, at the kitchen's reset, not in the middle of the first pour
         self.spilled = 0
         self.cooked = 0
         self.sleeping_steps = 0
@@ -186,5 +197,8 @@ class Batter:
         return n
 
     def close(self) -> None:
-        """Free the fluid's memory."""
-        self.world.close()
+        """Empty the fluid and keep its world for the next batter of the same configuration."""
+        if self.world is not None:
+            self.world.clear()
+            _IDLE_WORLDS.setdefault(self._key, []).append(self.world)
+            self.world = None
