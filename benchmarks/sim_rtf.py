@@ -12,8 +12,9 @@ fluid threads (one by default: a game server runs one session per core).
     python benchmarks/sim_rtf.py --pour --baseline DIR    # also the same pour on an older tree (before/after)
 
 A baseline tree is a copy of the package's sources, e.g. ``git archive <commit> fluid sim | tar -x -C DIR``.
-Reported per pour: wall and CPU real-time factors, the setup time (kitchen creation, including the
-fluid kernels' compilation), and the machine's load average (the machine is shared: rerun before
+Reported per pour: wall and CPU real-time factors, the setup time (kitchen creation and a first
+reset; this tree compiles the fluid's kernels there, older ones in the pour's first step), and the
+machine's load average (the machine is shared: rerun before
 trusting a ratio). Not a test.
 """
 
@@ -51,6 +52,7 @@ def pour_worker() -> dict:
     cfg = KitchenConfig(phase=PhaseSelect.POUR, hand_start=start, hand_start_quat=tuple(CUP_GRASP_QUAT))
     t0 = time.perf_counter()
     kitchen = Kitchen(cfg)
+    kitchen.reset(0)  # builds the batter (this tree: compiles its kernels; the pour's reset reuses it)
     setup = time.perf_counter() - t0
     t0, c0 = time.perf_counter(), time.process_time()
     (result,) = play_pour(kitchen, (0.0, 0.0), 0.1, cook_wait=3.0, tilt_time=0.9, hold=1.0)
