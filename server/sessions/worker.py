@@ -4,7 +4,8 @@ The process (spawned, one per session) owns a :class:`~sim.kitchen.Kitchen`, a
 :class:`~sim.recorder.Recorder` writing to the store (opened here from its URL), the
 :class:`~server.sessions.live.LivePredictor` and, when enabled, the session's viewer. Every command
 tick (``steps_per_command`` physics steps of 1/240 s: 1/60 s by default) it takes the newest pose
-from the :class:`~server.sessions.channel.PoseSlot`, steps the kitchen, and reports to the server:
+from the :class:`~server.sessions.channel.PoseSlot` (ticks phase-locked to the poses' arrival by
+:class:`~server.sessions.pacing.PhaseLock`), steps the kitchen, and reports to the server:
 state messages at ``state_rate_hz``, events as they happen, alerts, and the judged outcome when the
 episode ends. Ticks are paced to the wall clock; a tick that runs late is caught up only within
 :data:`MAX_CATCH_UP_S`, beyond that the session runs slower than real time (``rtf`` < 1 in its
@@ -32,6 +33,7 @@ from server.protocol import dump_server_message
 from server.sessions.channel import PoseSlot, SlotPose
 from server.sessions.live import LivePredictor, load_models
 from server.sessions.messages import TaskSteps, event_message, outcome_message, state_message
+from server.sessions.pacing import PhaseLock
 from server.store import EpisodeWriter, Store
 from sim.config import default_config
 from sim.episode import EpisodeMeta, EpisodeStatus, Event, PhaseResult, new_episode_id
@@ -137,6 +139,7 @@ class WorkerSession:
         self.command: Command | None = None
         self.last_seq: int | None = None
         self._slot_writes = 0
+        self.phase = PhaseLock()
         self._tick = 0
         self._lags: list[float] = []
         self._applies: list[float] = []
@@ -238,7 +241,9 @@ class WorkerSession:
         if pose is None:
             return
         self._slot_writes = pose.writes
-        self._applies.append(time.monotonic() - pose.received_at)
+        wait = time.monotonic() - pose.received_at
+        self._applies.append(wait)
+        self.phase.observe(wait)
         self.command = Command(pose.position, pose.quaternion, pose.grip, pose.fingers)
         self.last_seq = pose.seq
 
@@ -286,7 +291,7 @@ class WorkerSession:
             self.tick()
             if self.orphaned:
                 self.end_episode(reason="the server went away")
-            deadline += self.dt
+            deadline += self.dt - self.phase.shift()
             if now - stats_from >= STATS_INTERVAL_S:
                 self._report_stats(now - stats_from)
                 stats_from = now

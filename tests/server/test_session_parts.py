@@ -20,6 +20,7 @@ from server.protocol import parse_server_message
 from server.sessions.channel import PoseSlot
 from server.sessions.live import LivePredictor
 from server.sessions.messages import TaskSteps, outcome_message
+from server.sessions.pacing import PhaseLock
 from server.sessions.ratelimit import TokenBucket
 from server.sessions.worker import CONTRIBUTED_DATASET, WorkerConfig, WorkerSession
 from server.settings import Settings
@@ -212,3 +213,25 @@ def test_a_connection_that_never_says_hello_is_closed(tmp_path, monkeypatch):
             with pytest.raises(WebSocketDisconnect) as closed:
                 ws.receive_json()
             assert closed.value.code == 1008
+
+
+def test_the_phase_lock_pulls_ticks_towards_a_steady_stream_and_leaves_an_irregular_one():
+    lock = PhaseLock(margin_s=0.003, step_s=0.0005, window=11, min_poses=5)
+    for _ in range(4):
+        lock.observe(0.012)
+    assert lock.shift() == 0.0  # too few poses to tell
+    period, arrival, tick, waits = 1 / 60, 0.0005, 0.0125, []
+    for _ in range(200):  # a client at 60 Hz, a worker at 60 Hz whose ticks start 12 ms late
+        lock.observe((tick - arrival) % period)
+        waits.append((tick - arrival) % period)
+        tick += period - lock.shift()
+        arrival += period
+    assert waits[0] == pytest.approx(0.012) and waits[-1] == pytest.approx(0.003, abs=1e-4)
+    assert min(waits) > 0.002  # never overshoots into ticks that run before their pose
+    rng = np.random.default_rng(0)
+    lock.reset()
+    for wait in rng.uniform(0.0, period, 50):  # arrivals all over the period: nothing to lock to
+        lock.observe(wait)
+    assert lock.shift() == 0.0
+    with pytest.raises(ValueError, match="margin_s"):
+        PhaseLock(step_s=0.0)
