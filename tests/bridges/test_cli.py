@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+import asyncio
+import json
+import subprocess
+import sys
+import threading
+
 import pytest
+from fake_server import FakeServer
 
 from server.cli import main
+from server.protocol import DeviceKind, Pose
 
 
 @pytest.mark.parametrize(
@@ -34,3 +42,44 @@ def test_session_and_token_are_required_for_generic_and_replay(capsys):
             main(argv)
         assert info.value.code == 2
     assert "--token" in capsys.readouterr().err
+
+
+SESSION = ("--session", "s1", "--token", "tok")
+
+
+def test_generic_bridge_streams_stdin_lines_to_the_session(tmp_path):
+    """``pancake bridge generic`` as a player runs it (a subprocess, poses piped to stdin)."""
+    server = FakeServer()
+    ready, done = threading.Event(), threading.Event()
+
+    async def serve() -> None:
+        async with server.running():
+            ready.set()
+            await asyncio.get_running_loop().run_in_executor(None, done.wait)
+
+    thread = threading.Thread(target=lambda: asyncio.run(serve()), daemon=True)
+    thread.start()
+    assert ready.wait(10.0)
+    lines = [
+        json.dumps({"position": [0.01 * i, 0.0, 0.25], "quaternion": [1, 0, 0, 0], "grip": 0.1 * (i % 10)})
+        for i in range(20)
+    ]
+    lines.insert(5, "garbage")
+    try:
+        result = subprocess.run(
+            [sys.executable, "-m", "server.cli", "bridge", "generic", "--server", server.url, *SESSION],
+            input="\n".join(lines) + "\n",
+            capture_output=True,
+            text=True,
+            timeout=120,
+            cwd=tmp_path,  # not tests/, whose folders are named like the packages
+        )
+    finally:
+        done.set()
+        thread.join(10.0)
+    assert result.returncode == 0, result.stderr
+    assert "line 6: skipped (not JSON" in result.stderr
+    assert "20 inputs accepted, 1 skipped" in result.stderr
+    poses = [m for m in server.messages[0] if isinstance(m, Pose)]
+    assert poses and poses[-1].position == (0.19, 0.0, 0.25)  # the newest always arrives
+    assert server.hellos[0].device == DeviceKind.GENERIC and server.hellos[0].token == "tok"
