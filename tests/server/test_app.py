@@ -3,17 +3,14 @@
 from __future__ import annotations
 
 import io
-import os
-import socket
-import subprocess
-import sys
-import time
+import json
 
 import httpx
 import pyarrow.parquet as pq
 import pytest
 from factories import make_events, make_frames, make_meta
 from fastapi.testclient import TestClient
+from live_server import start_server
 
 from server.app import create_app
 from server.settings import Settings
@@ -90,35 +87,10 @@ def test_health_metrics_and_openapi(client):
     assert "/api/episodes" in client.get("/openapi.json").json()["paths"]
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def test_pancake_serve_answers_on_loopback(tmp_path):
-    port = _free_port()
-    env = {**os.environ, "PANCAKE_DATA_DIR": str(tmp_path), "PANCAKE_LOG_JSON": "true"}
-    process = subprocess.Popen(
-        [sys.executable, "-m", "server.cli", "serve", "--port", str(port)],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        deadline = time.monotonic() + 30
-        while True:
-            try:
-                response = httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=1)
-                break
-            except httpx.TransportError:
-                assert process.poll() is None, process.stderr.read()
-                assert time.monotonic() < deadline, "the server did not come up"
-                time.sleep(0.1)
-        assert response.json()["status"] == "ok"
+    with start_server(tmp_path, env={"PANCAKE_LOG_JSON": "true"}) as server:
+        assert httpx.get(f"{server.base_url}/healthz").json()["status"] == "ok"
         assert (tmp_path / "pancake.sqlite3").exists()
-    finally:
-        process.terminate()
-        process.wait(timeout=10)
-        process.stderr.close()
+    # Structured logs: one JSON object per line (pybullet's import banner is the only other line).
+    records = [json.loads(line) for line in server.log().splitlines() if line.startswith("{")]
+    assert any(r["message"] == "store open" for r in records), records
