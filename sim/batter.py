@@ -60,6 +60,8 @@ class Batter:
             dfsph_tolerance=bc.tolerance,
             dfsph_divergence_tolerance=bc.tolerance,
             pcisph_tolerance=bc.tolerance,
+            # a jet from 35 cm lands at ~2.6 m/s; the default 5 m/s lets a squeezed particle's kick run away
+            dfsph_max_correction_speed=1.0,
             domain_min=bc.domain_lo,
             domain_max=bc.domain_hi,
             capacity=capacity,

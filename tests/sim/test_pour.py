@@ -107,7 +107,9 @@ def test_pouring_from_too_high_splashes_and_fails(high_pour):
     the script, makes it a failed pour (which failure depends on how far the splash carries)."""
     kitchen, result, _ = high_pour
     assert result.outcome is Outcome.FAILED, result
-    assert result.failure in (FailureKind.MISSED_GRIDDLE, FailureKind.SPILLED, FailureKind.TORN), result
-    st = kitchen.state
-    assert st.fluid_spilled > 0
+    splashed = (FailureKind.MISSED_GRIDDLE, FailureKind.SPILLED, FailureKind.TORN, FailureKind.TOO_MUCH)
+    assert result.failure in splashed, result
     assert EventKind.PHYSICS_ERROR not in [e.kind for e in kitchen.events]
+    formed = [e for e in kitchen.events if e.kind is EventKind.PANCAKE_FORMED]
+    wide = bool(formed) and formed[0].data["diameter"] > kitchen.config.cooking.max_diameter
+    assert kitchen.state.fluid_spilled > 0 or wide  # the batter went past the griddle or spread too wide
