@@ -37,6 +37,8 @@ from sim.episode import overall_outcome
 
 LATE_START_S = 0.1
 """s of session time before a replay's first command beyond which its outcome may well differ."""
+ALIGN_WITHIN_S = 1.0
+"""s: a session episode younger than this when the replay joins it is replayed from its start."""
 
 
 def _client_config(args: argparse.Namespace, device: DeviceKind, outcome_wait_s: float = 0.0) -> ClientConfig:
@@ -168,7 +170,14 @@ def run_replay(args: argparse.Namespace) -> int:
     slot = InputSlot()
     session_clock = SessionClock()
     clock = session_clock if args.pace == "session" else time.monotonic
-    source = ReplaySource(recording, slot, speed=args.speed, clock=clock, wake=session_clock.changed)
+    source = ReplaySource(
+        recording,
+        slot,
+        speed=args.speed,
+        clock=clock,
+        wake=session_clock.changed,
+        align_within_s=ALIGN_WITHIN_S if args.pace == "session" else None,
+    )
 
     def on_message(message: object) -> None:
         session_clock.on_message(message)
@@ -181,9 +190,9 @@ def run_replay(args: argparse.Namespace) -> int:
     finally:
         source.stop()
     print(_summary(stats), file=sys.stderr)
-    if args.pace == "session" and source.started_at is not None and source.started_at > LATE_START_S:
+    if args.pace == "session" and source.joined_at is not None and source.joined_at > LATE_START_S:
         print(
-            f"bridge: the session's episode had run {source.started_at:.1f} s before the replay began, so its "
+            f"bridge: the session's episode had run {source.joined_at:.1f} s before the replay began, so its "
             "scene was not the recording's at the start: create the session just before replaying",
             file=sys.stderr,
         )

@@ -142,7 +142,9 @@ class ReplaySource:
     out when ``clock`` has advanced ``t[i] / speed`` s from its value at the start; the slot closes
     after the last frame. ``clock`` is the wall clock by default, or a :class:`SessionClock`
     (a clock that returns None is waited for); ``wake``, set when the clock has news, cuts the wait
-    short."""
+    short. With ``align_within_s``, a clock first seen at most that far from 0 (an episode that has
+    just begun) counts from 0, so command ``i`` is due at ``t[i]`` exactly, and those already due go
+    out at once (the newest wins)."""
 
     def __init__(
         self,
@@ -151,6 +153,7 @@ class ReplaySource:
         speed: float = 1.0,
         clock: Callable[[], float | None] = time.monotonic,
         wake: threading.Event | None = None,
+        align_within_s: float | None = None,
     ) -> None:
         if not speed > 0:
             raise ValueError(f"speed: must be > 0, got {speed!r}")
@@ -161,8 +164,9 @@ class ReplaySource:
         self._stop = threading.Event()
         self._wake = wake or threading.Event()
         self.played = 0
-        self.started_at: float | None = None
-        """The clock's value when the first command went out (s)."""
+        self.align_within_s = align_within_s
+        self.joined_at: float | None = None
+        """The clock's value when the replay first saw it run (s)."""
         self._thread = threading.Thread(target=self._run, name="replay", daemon=True)
 
     def start(self) -> ReplaySource:
@@ -187,8 +191,9 @@ class ReplaySource:
                     return
             if not self._wait_until(None):
                 return
-            start = self._clock()
-            self.started_at = start
+            self.joined_at = start = self._clock()
+            if self.align_within_s is not None and start <= self.align_within_s:
+                start = 0.0  # the episode began just now: play its commands on its own ticks
             for i, t in enumerate(self.recording.t):
                 if not self._wait_until(start + t / self.speed):
                     return

@@ -152,3 +152,19 @@ def test_replay_by_a_session_clock_waits_for_it(stored):
     finally:
         source.stop()
     assert source.played == 89
+
+
+def test_a_just_begun_episode_is_replayed_from_its_start(stored):
+    url, _, episodes = stored
+    rec = load_recording(episodes[0].meta.episode_id, url)
+    session_t = [0.3]  # the first state the replay sees: 0.3 s into the episode
+    slot = RecordingSlot()
+    slot.connected.set()
+    source = ReplaySource(rec, slot, clock=lambda: session_t[0], align_within_s=1.0).start()
+    try:
+        assert wait_for(lambda: len(slot.all) >= 19)
+        threading.Event().wait(0.1)
+        assert len(slot.all) == 19  # commands due by 0.3 s (t <= 18/60) go out at once, the newest last
+        assert source.joined_at == 0.3
+    finally:
+        source.stop()
