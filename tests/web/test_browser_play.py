@@ -103,15 +103,16 @@ def hold_until(page, keys: list[str], done, timeout_s: float = TIMEOUT_S) -> Non
 
 
 AXIS_KEYS = {0: ("KeyD", "KeyA"), 1: ("KeyW", "KeyS"), 2: ("KeyR", "KeyF")}
-PUSH_OFF = ((1, 0.02), (2, 0.06), (0, 0.22))
+PUSH_OFF = ((1, 0.02), (2, 0.08), (0, 0.22))
 """(axis, goal m) moves of the hand holding the spatula: over the pancake's line (y), down until the
-blade rests on the griddle (z), then right (x) to push the pancake (at x = 0.05) over the griddle's
-edge (x = 0.14); a lower hand presses the blade so hard the grasp breaks."""
+blade just rests on the griddle (z), then slowly right (x) to push the pancake (at x = 0.05) over the
+griddle's edge (x = 0.14); a lower hand presses the blade so hard that the grasp can break."""
 
 
-def move_axis(page, axis: int, goal: float, tol: float = 0.002) -> None:
-    """Move the target along world ``axis`` to ``goal`` (m): fast, then slow (Shift) for the last cm."""
-    for slow, near in ((False, 0.012), (True, tol)):
+def move_axis(page, axis: int, goal: float, tol: float = 0.002, gently: bool = False) -> None:
+    """Move the target along world ``axis`` to ``goal`` (m): fast, then slow (Shift) for the last cm;
+    ``gently`` moves slowly all the way."""
+    for slow, near in ((gently, 0.012), (True, tol)):
         now = target(page)["position"][axis]
         if abs(goal - now) <= near:
             continue
@@ -232,11 +233,12 @@ def test_a_game_played_with_the_keys_grasps_the_spatula_pushes_the_pancake_off_a
 
         # Blade low across the griddle, then push the pancake over the +x edge; let go once it is off.
         for axis, goal in PUSH_OFF:
-            move_axis(page, axis, goal)
+            move_axis(page, axis, goal, gently=axis == 0)  # a fast push can break the grasp
         wait_for_hud(page, shows_event("pancake_off_griddle"), "pancake off griddle")
+        assert page.inner_text("#held") == "spatula"
         page.keyboard.press("KeyG")  # open the hand: putting the spatula down ends the flip
+        wait_for_hud(page, "!document.getElementById('outcome').hidden", "the outcome")
         outcome = page.locator("#outcome")
-        outcome.wait_for(state="visible", timeout=TIMEOUT_S * 1000)
         page.screenshot(path=artifacts / "outcome.png")
         recorded = httpx.get(
             f"{server.base_url}/api/episodes/{first_episode['episode_id']}", timeout=TIMEOUT_S
@@ -293,14 +295,42 @@ def test_a_watch_page_a_reload_and_a_dropped_connection_all_follow_the_same_sess
         hand_settles_at(server, session_id, target(page)["position"])
 
         # A dropped connection comes back by itself, still in control.
+        seen = len(page.evaluate("window.pancake.statusLog"))
         page.evaluate("window.pancake.drop()")
-        page.wait_for_function("window.pancake.statusLog.slice(-2).join() === 'connecting,open'")
-        assert "waiting" in page.evaluate("window.pancake.statusLog")
+        page.wait_for_function(
+            "n => { const log = window.pancake.statusLog.slice(n);"
+            " return log.includes('waiting') && log.at(-1) === 'open'; }",
+            arg=seen,
+        )
         start = target(page)["position"]
         hold_until(page, ["KeyS"], lambda t: t["position"][1] <= start[1] - 0.05)
         hand_settles_at(server, session_id, target(page)["position"])
         listed = httpx.get(f"{server.base_url}/api/sessions/{session_id}", timeout=TIMEOUT_S).json()
         assert listed["controlled"] is True
+
+        # A drag on the control pad moves the hand in the plane: right and up the pad is +x and +y.
+        start = target(page)["position"]
+        box = page.locator("#pad").bounding_box()
+        cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+        page.mouse.move(cx - 40, cy + 20)
+        page.mouse.down()
+        page.mouse.move(cx + 40, cy - 20, steps=8)
+        page.mouse.up()
+        page.wait_for_function("x => window.pancake.target.position[0] > x + 0.03", arg=start[0])
+        dragged = target(page)["position"]
+        assert dragged[1] > start[1] + 0.015 and dragged[2] == start[2]
+        hand_settles_at(server, session_id, dragged)
+
+        # A gamepad, polled every animation frame: the left stick pushed forward moves away (+y).
+        page.evaluate(
+            "() => { const pad = {id: 'test pad', connected: true, axes: [0, -1, 0, 0],"
+            " buttons: Array.from({length: 17}, () => ({value: 0, pressed: false}))};"
+            " window.testPad = pad; navigator.getGamepads = () => [pad]; }"
+        )
+        page.wait_for_function("y => window.pancake.target.position[1] > y + 0.05", arg=dragged[1])
+        page.evaluate("() => { window.testPad.axes[1] = 0; }")
+        assert page.inner_text("#input-status") == "gamepad: test pad"
+        hand_settles_at(server, session_id, target(page)["position"])
     finally:
         end_session(server, session_id, stored_token(page))
     # The ended session leaves the watch page.
