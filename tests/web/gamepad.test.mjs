@@ -2,6 +2,8 @@
 import assert from "node:assert/strict";
 import { test } from "node:test";
 
+import { close } from "./close.mjs";
+
 import {
   applyDeadZone,
   BUTTON,
@@ -17,10 +19,6 @@ function pad({ axes = [0, 0, 0, 0], pressed = {} } = {}) {
   return { axes, buttons };
 }
 
-function close(actual, expected, tol = 1e-9) {
-  assert.equal(actual.length, expected.length);
-  actual.forEach((v, i) => assert.ok(Math.abs(v - expected[i]) <= tol, `[${actual}] != [${expected}]`));
-}
 
 // Numerically equal (a stick at rest may read -0, which goes on the wire as 0).
 function sameInput(actual, expected) {

@@ -2,6 +2,8 @@
 import assert from "node:assert/strict";
 import { test } from "node:test";
 
+import { close } from "./close.mjs";
+
 import {
   dragIncrement,
   dragMode,
@@ -11,10 +13,6 @@ import {
   wheelIncrement,
 } from "../../web_static/js/input/mouse.js";
 
-function close(actual, expected, tol = 1e-12) {
-  assert.equal(actual.length, expected.length);
-  actual.forEach((v, i) => assert.ok(Math.abs(v - expected[i]) <= tol, `[${actual}] != [${expected}]`));
-}
 
 test("buttons and modifiers pick the drag's mode", () => {
   assert.equal(dragMode({ buttons: 1 }), "translate");

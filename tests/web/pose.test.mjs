@@ -2,6 +2,8 @@
 import assert from "node:assert/strict";
 import { test } from "node:test";
 
+import { close } from "./close.mjs";
+
 import {
   addTwists,
   applyIncrement,
@@ -18,10 +20,6 @@ import {
 
 const WS = { lo: [-0.45, -0.45, -0.02], hi: [0.45, 0.4, 0.45] };
 
-function close(actual, expected, tol = 1e-9) {
-  assert.equal(actual.length, expected.length);
-  actual.forEach((v, i) => assert.ok(Math.abs(v - expected[i]) <= tol, `[${actual}] != [${expected}]`));
-}
 
 test("a quarter turn about z takes x to y, and two make a half turn", () => {
   const q = quatFromAxisAngle([0, 0, 1], Math.PI / 2);

@@ -2,6 +2,8 @@
 import assert from "node:assert/strict";
 import { test } from "node:test";
 
+import { close } from "./close.mjs";
+
 import { quatFromAxisAngle, rotateVector } from "../../web_static/js/pose.js";
 import {
   clutchTarget,
@@ -15,10 +17,6 @@ import {
   xrTransformToWorld,
 } from "../../web_static/js/input/xr.js";
 
-function close(actual, expected, tol = 1e-9) {
-  assert.equal(actual.length, expected.length);
-  actual.forEach((v, i) => assert.ok(Math.abs(v - expected[i]) <= tol, `[${actual}] != [${expected}]`));
-}
 
 test("WebXR's up (+y) is the world's up (+z) and its forward (-z) is away (+y)", () => {
   close(xrPositionToWorld({ x: 0, y: 1, z: 0 }), [0, 0, 1]);
