@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 
 from server.store.engine import StoreError
 from server.store.store import Store
@@ -19,6 +20,11 @@ class EpisodeWriter:
     Each flush is one transaction that appends a compressed frame chunk, the new events and a
     heartbeat, so a process killed mid-episode leaves everything up to its last flush. Frames must
     arrive in order with consecutive ``frame_index`` starting at 0.
+
+    ``background=True`` runs the periodic flushes on one writer thread (in order), so a real-time
+    caller's loop never waits for compression and a database commit; a failed background flush is
+    raised by the next call. :meth:`flush` and :meth:`finish` always wait until everything is written.
+    Call :meth:`close` when done with a background writer.
     """
 
     def __init__(
@@ -26,12 +32,15 @@ class EpisodeWriter:
         store: Store,
         flush_interval_s: float = DEFAULT_FLUSH_INTERVAL_S,
         clock: Callable[[], float] = time.monotonic,
+        background: bool = False,
     ) -> None:
         if not flush_interval_s > 0:
             raise ValueError(f"flush_interval_s: must be > 0 s, got {flush_interval_s}")
         self.store = store
         self.flush_interval_s = flush_interval_s
         self._clock = clock
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="episode-writer") if background else None
+        self._pending: Future | None = None
         self._episode_id: str | None = None
         self._frames: list[Frame] = []
         self._events: list[Event] = []
@@ -73,14 +82,15 @@ class EpisodeWriter:
         self._flush_if_due()
 
     def flush(self) -> None:
-        """Write everything buffered now (one transaction)."""
+        """Write everything buffered now (one transaction) and wait for earlier background flushes."""
         self._require_open()
-        if self._frames or self._events:
-            table = frames_to_table(self._frames) if self._frames else None
-            self.store.append(self._episode_id, table, self._events, self._next_event_seq)
-            self._next_event_seq += len(self._events)
-            self._frames, self._events = [], []
-        self._last_flush = self._clock()
+        self._wait_pending()
+        self._write(*self._take_batch())
+
+    def close(self) -> None:
+        """Stop the background writer thread (after the flushes it has queued)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
 
     def finish(
         self, status: EpisodeStatus, results: Sequence[PhaseResult], reason: str | None = None
@@ -90,8 +100,32 @@ class EpisodeWriter:
         self._episode_id = None
 
     def _flush_if_due(self) -> None:
-        if self._clock() - self._last_flush >= self.flush_interval_s:
+        if self._clock() - self._last_flush < self.flush_interval_s:
+            return
+        if self._pool is None:
             self.flush()
+            return
+        if self._pending is not None and self._pending.done():
+            self._wait_pending()  # raises what a background flush raised
+        self._pending = self._pool.submit(self._write, *self._take_batch())
+
+    def _take_batch(self) -> tuple[str, list[Frame], list[Event], int]:
+        """Hand over what is buffered; the buffers start empty again."""
+        batch = (self._episode_id, self._frames, self._events, self._next_event_seq)
+        self._next_event_seq += len(self._events)
+        self._frames, self._events = [], []
+        self._last_flush = self._clock()
+        return batch
+
+    def _write(self, episode_id: str, frames: list[Frame], events: list[Event], first_seq: int) -> None:
+        if frames or events:
+            table = frames_to_table(frames) if frames else None
+            self.store.append(episode_id, table, events, first_seq)
+
+    def _wait_pending(self) -> None:
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            pending.result()
 
     def _require_open(self) -> None:
         if self._episode_id is None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from datetime import UTC, datetime, timedelta
 
 import pyarrow as pa
@@ -72,6 +73,49 @@ def test_writer_flushes_at_least_every_interval(store):
     assert summary.n_frames == 180
     assert summary.meta.status is EpisodeStatus.ABORTED
     assert summary.abort_reason == "player left"
+
+
+def test_a_background_writer_flushes_on_its_own_thread_and_loses_nothing(store, monkeypatch):
+    clock = FakeClock()
+    writer = EpisodeWriter(store, flush_interval_s=1.0, clock=clock, background=True)
+    threads = []
+    append = store.append
+
+    def recording_append(*args, **kwargs):
+        threads.append(threading.current_thread().name)
+        return append(*args, **kwargs)
+
+    monkeypatch.setattr(store, "append", recording_append)
+    meta = make_meta()
+    writer.begin(meta)
+    for i, frame in enumerate(make_frames(200)):
+        clock.now = i / 60
+        writer.append_frames([frame])
+    writer.append_events(make_events(200))
+    writer.flush()  # waits for the queued flushes, then writes the rest on this thread
+    assert len(threads) == 4 and all(name.startswith("episode-writer") for name in threads[:3]), threads
+    assert store.summary(meta.episode_id).n_frames == 200
+    writer.finish(EpisodeStatus.COMPLETE, list(POUR_OK))
+    episode = store.load_episode(meta.episode_id)
+    assert episode.frames.equals(frames_to_table(make_frames(200))) and episode.events == make_events(200)
+    writer.close()
+
+
+def test_a_failed_background_flush_is_raised_by_the_next_call(store, monkeypatch):
+    clock = FakeClock()
+    writer = EpisodeWriter(store, flush_interval_s=1.0, clock=clock, background=True)
+    writer.begin(make_meta())
+
+    def failing_append(*args, **kwargs):
+        raise StoreError("the database went away")
+
+    monkeypatch.setattr(store, "append", failing_append)
+    frames = make_frames(130)
+    clock.now = 1.0
+    writer.append_frames(frames[:61])  # due: queued on the writer thread, which fails
+    with pytest.raises(StoreError, match="went away"):
+        writer.flush()
+    writer.close()
 
 
 def test_writer_rejects_out_of_order_frames_and_keeps_what_it_has(store):
