@@ -118,7 +118,9 @@ class WorkerSession:
         self.slot = slot
         self.store = Store.open(cfg.store_url, recover=False)
         self.kitchen = Kitchen(default_config(cfg.phase, steps_per_command=cfg.steps_per_command))
-        self.sink = _SessionSink(EpisodeWriter(self.store), self.kitchen)
+        # Flushes (compression and a commit, once a second) on the writer's thread, off the tick.
+        self.writer = EpisodeWriter(self.store, background=True)
+        self.sink = _SessionSink(self.writer, self.kitchen)
         self.recorder = Recorder(
             self.kitchen,
             self.sink,
@@ -304,6 +306,7 @@ class WorkerSession:
     def close(self) -> None:
         if self.viewer is not None:
             self.viewer.close()
+        self.writer.close()
         self.kitchen.close()
         self.store.close()
 

@@ -280,6 +280,15 @@ def test_unknown_sessions_and_bad_requests_are_refused(server):
         assert closed.value.rcvd.code == 1008
 
 
+def _wait_for_frames(data_dir: Path, episode_id: str, timeout_s: float = TIMEOUT_S) -> None:
+    """Until the episode's first frames are in the store (its writer flushes about once a second)."""
+    deadline = time.monotonic() + timeout_s
+    with _store(data_dir) as store:
+        while store.summary(episode_id).n_frames == 0:
+            assert time.monotonic() < deadline, f"no frames of {episode_id} stored in {timeout_s:g} s"
+            time.sleep(0.1)
+
+
 def _writer_pid(data_dir: Path, episode_id: str) -> int:
     """The pid of the process writing ``episode_id``: the session's worker, as the store records it."""
     with _store(data_dir) as store, store.session() as db:
@@ -301,7 +310,7 @@ def test_a_crashed_worker_ends_only_its_session_and_limits_and_idle_timeouts_hol
             ws_doomed.send(_pose(1, _next(ws_doomed, "state")["hand"]["position"]))
             hand = _next(ws_other, "state")["hand"]["position"]
             ws_other.send(_pose(1, hand))
-            time.sleep(1.5)  # the store's writer flushes frames at least once a second
+            _wait_for_frames(server.data_dir, doomed["episode_id"])
             pid = _writer_pid(server.data_dir, doomed["episode_id"])
             assert pid not in (None, server.process.pid)
             os.kill(pid, signal.SIGKILL)
@@ -334,6 +343,7 @@ def test_kill_9_of_the_server_mid_episode_leaves_the_episode_aborted_with_its_fr
             for seq in range(90):
                 ws.send(_pose(seq, np.add(hand, (0.0, 0.0, 0.0005 * seq)).tolist()))
                 time.sleep(1 / 60)
+            _wait_for_frames(tmp_path, created["episode_id"])
             server.kill9()
     with _store(tmp_path) as store:
         assert store.summary(created["episode_id"]).meta.status is EpisodeStatus.IN_PROGRESS
