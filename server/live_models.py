@@ -20,6 +20,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from predictor import default_model_path
 from predictor.persistence import load_detector
 from server.store.model_catalog import ModelCatalog
 
@@ -35,13 +36,6 @@ class ResolvedModel:
     path: Path
     source: str
     model_id: str | None = None
-
-
-def packaged_model_path(segment: str) -> Path:
-    """Where the predictor package keeps its default model of ``segment``."""
-    import predictor
-
-    return Path(predictor.__file__).parent / "models" / f"{segment}.npz"
 
 
 class ModelRegistry:
@@ -60,11 +54,11 @@ class ModelRegistry:
             path = self._cached(stored.model_id, stored.sha256)
             if path is not None:
                 return ResolvedModel(segment, path, "store", stored.model_id)
-        candidates = [("packaged", packaged_model_path(segment))]
+        candidates = [("packaged", default_model_path(segment))]
         if self.model_dir is not None:
             candidates.insert(0, ("model_dir", self.model_dir / f"{segment}.npz"))
         for source, path in candidates:
-            if path.is_file() and self._loads(path):
+            if path is not None and path.is_file() and self._loads(path):
                 return ResolvedModel(segment, path, source)
         return None
 

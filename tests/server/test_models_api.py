@@ -7,6 +7,7 @@ import time
 import pytest
 from fastapi.testclient import TestClient
 
+from predictor import default_model_path
 from predictor.persistence import load_detector
 from predictor.synthetic import make_dataset
 from server.app import create_app
@@ -86,6 +87,11 @@ def test_registry_prefers_the_store_then_the_model_dir_and_skips_broken_files(tm
     model_dir.mkdir()
     registry = ModelRegistry(catalog, tmp_path / "cache", model_dir)
     data, card = trained
+    packaged = ModelRegistry(catalog, tmp_path / "cache").resolve("flip")  # nothing stored, no model dir
+    assert packaged is not None and (packaged.source, packaged.path) == (
+        "packaged",
+        default_model_path("flip"),
+    )
     (model_dir / "pour.npz").write_bytes(b"garbage")  # does not load: skipped
     assert registry.resolve("pour") is None or registry.resolve("pour").source == "packaged"
     (model_dir / "flip.npz").write_bytes(data)
