@@ -51,6 +51,12 @@ class Settings(BaseSettings):
         "the packaged default model is used for a segment without one",
     )
     viewer_enabled: bool = Field(default=True, description="stream each session's scene to a viser viewer")
+    session_fluid_threads: int = Field(
+        default=1,
+        ge=1,
+        description="CPU threads of each pouring session's SPH solver: one per session lets several "
+        "sessions share the cores without oversubscribing them",
+    )
 
     @field_validator("session_steps_per_command")
     @classmethod

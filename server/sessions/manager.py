@@ -247,6 +247,7 @@ class SessionManager:
             steps_per_command=self.settings.session_steps_per_command,
             model_paths=self._model_paths(spec.phase),
             viewer_enabled=self.settings.viewer_enabled,
+            fluid_threads=self.settings.session_fluid_threads,
         )
         parent_conn, child_conn = _CTX.Pipe(duplex=True)
         process = _CTX.Process(

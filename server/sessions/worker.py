@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import secrets
 import signal
 import time
@@ -29,6 +30,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 
+from fluid import backend as fluid_backend
 from server.protocol import dump_server_message
 from server.sessions.channel import PoseSlot, SlotPose
 from server.sessions.live import LivePredictor, load_models
@@ -69,6 +71,7 @@ class WorkerConfig:
     steps_per_command: int = 4
     model_paths: dict[str, str] = field(default_factory=dict)
     viewer_enabled: bool = False
+    fluid_threads: int = 1
 
 
 class _SessionSink:
@@ -316,6 +319,8 @@ def run_worker(cfg: WorkerConfig, conn: Connection, slot: PoseSlot) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server stops its workers itself on Ctrl-C
     logging.basicConfig(level=logging.INFO, format=f"%(levelname)s session {cfg.session_id}: %(message)s")
     logging.getLogger("alembic").setLevel(logging.WARNING)  # the store's migration check on open
+    # Read when the batter's fluid world starts Taichi, which happens in this process, not the fork server.
+    os.environ[fluid_backend.ENV_THREADS] = str(cfg.fluid_threads)
     session = None
     try:
         session = WorkerSession(cfg, conn, slot)
