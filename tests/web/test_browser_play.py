@@ -394,10 +394,9 @@ def test_an_alert_is_shown_when_a_failing_scripted_flip_is_played_through_the_pa
         page.wait_for_function(
             "window.pancake.state !== null && window.pancake.target !== null", timeout=90_000
         )
-        played = page.evaluate("commands => window.pancake.replay(commands)", commands)
-        assert played == len(commands)
+        page.evaluate("commands => { window.replayed = window.pancake.replay(commands); }", commands)
         banner = page.locator("#alert-banner")
-        banner.wait_for(state="visible", timeout=TIMEOUT_S * 1000)
+        banner.wait_for(state="visible", timeout=TIMEOUT_S * 1000)  # while the flip goes on
         text = banner.inner_text()
         assert re.search(r"flip predicted to fail at \d+\.\d s \(score \S+ > \S+\) · \d\d:\d\d:\d\d", text), (
             text
@@ -405,5 +404,6 @@ def test_an_alert_is_shown_when_a_failing_scripted_flip_is_played_through_the_pa
         alerts = page.locator("#alerts li")
         assert alerts.count() >= 1 and "flip predicted to fail" in alerts.first.inner_text()
         page.screenshot(path=artifacts / "alert.png")
+        assert page.evaluate("window.replayed") == len(commands)  # every command was played
     finally:
         end_session(server, created["session_id"], created["token"])
