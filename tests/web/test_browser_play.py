@@ -103,7 +103,7 @@ def hold_until(page, keys: list[str], done, timeout_s: float = TIMEOUT_S) -> Non
 
 
 AXIS_KEYS = {0: ("KeyD", "KeyA"), 1: ("KeyW", "KeyS"), 2: ("KeyR", "KeyF")}
-PUSH_OFF = ((1, 0.02), (2, 0.08), (0, 0.22))
+PUSH_OFF = ((1, 0.02), (2, 0.07), (0, 0.24))
 """(axis, goal m) moves of the hand holding the spatula: over the pancake's line (y), down until the
 blade just rests on the griddle (z), then slowly right (x) to push the pancake (at x = 0.05) over the
 griddle's edge (x = 0.14); a lower hand presses the blade so hard that the grasp can break."""
