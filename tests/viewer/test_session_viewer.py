@@ -147,6 +147,27 @@ def test_the_path_grows_in_chunks_and_an_update_never_resends_it_whole(kitchen, 
     assert np.allclose(path[-1, 1], kitchen.state.hand_pos, atol=1e-6)
 
 
+def _live_nodes(messages: list[dict]) -> set[str]:
+    """The scene nodes a client has after ``messages``: created (a message with props) and not removed."""
+    alive: set[str] = set()
+    for m in messages:
+        if m["type"] == "RemoveSceneNodeMessage":
+            alive.discard(m["name"])
+        elif "name" in m and "props" in m:
+            alive.add(m["name"])
+    return alive
+
+
+def _markdown_texts(messages: list[dict]) -> list[str]:
+    """The final text of each GUI markdown element: viser creates it empty and sends the content as
+    an update, which it may or may not have folded into the creation message before sending."""
+    texts = {m["uuid"]: m["props"]["_markdown"] for m in named(messages, "GuiMarkdownMessage")}
+    for m in named(messages, "GuiUpdateMessage"):
+        if m["uuid"] in texts and "_markdown" in m["updates"]:
+            texts[m["uuid"]] = m["updates"]["_markdown"]
+    return list(texts.values())
+
+
 def test_alerts_labels_and_scores_appear_and_reset_clears_them(kitchen, viewer):
     async def run():
         async with connect(viewer.port) as ws:
@@ -167,9 +188,11 @@ def test_alerts_labels_and_scores_appear_and_reset_clears_them(kitchen, viewer):
     assert np.allclose(place["position"], (0.01, 0.02, 0.03))
     assert named(shown, "LabelMessage", "/alerts/0/label")[0]["props"]["text"] == "flip alert 2.50 s"
     assert named(shown, "LabelMessage", "/events/0")[0]["props"]["text"] == "spatula_grasped 1.25 s"
-    assert "0.300" in named(shown, "GuiMarkdownMessage")[0]["props"]["_markdown"]
-    removed = {m["name"] for m in named(after_reset, "RemoveSceneNodeMessage")}
-    assert {"/alerts/0", "/events/0", "/trajectory/chunk_0", "/kitchen/hand/palm"} <= removed
+    assert any("0.300" in text for text in _markdown_texts(shown))
+    # What a client shows after the reset: viser folds queued messages of one node (a removal and a
+    # re-creation, or a creation and a removal), so the check is on the resulting scene.
+    alive = _live_nodes(shown + after_reset)
+    assert not {"/alerts/0", "/events/0", "/trajectory/chunk_0"} & alive
     assert {m["name"] for m in named(after_reset, "MeshMessage")} >= FLIP_NODES
     assert named(after_reset, "GuiRemoveMessage")
 
