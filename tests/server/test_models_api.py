@@ -174,3 +174,22 @@ def test_admin_routes_are_off_without_an_admin_token(tmp_path):
             "/api/models/train", json={"dataset": "synthetic"}, headers={"Authorization": "Bearer "}
         )
         assert response.status_code == 403
+
+
+def test_shutdown_ends_a_running_training_process(tmp_path, synthetic_store):
+    import multiprocessing
+
+    store = Store.open(synthetic_store)
+    slow = {**FAST_PARAMS, "detector_kinds": ("forest",), "forest_n_estimators": 5000}
+    jobs = TrainingJobs(synthetic_store, ModelCatalog(store), slow)
+    job = jobs.submit("synthetic", "flip")
+    deadline = time.monotonic() + 60
+    while jobs.get(job.job_id).state != "running" or not multiprocessing.active_children():
+        assert time.monotonic() < deadline, "the job never started"
+        time.sleep(0.05)
+    jobs.shutdown()
+    assert multiprocessing.active_children() == []
+    assert jobs.get(job.job_id).state == "failed" and "shut down" in jobs.get(job.job_id).error
+    with pytest.raises(RuntimeError, match="shutting down"):
+        jobs.submit("synthetic", "flip")
+    store.close()
