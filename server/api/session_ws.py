@@ -41,7 +41,7 @@ from server.protocol import (
     dump_server_message,
     parse_client_message,
 )
-from server.sessions.manager import CLIENT_QUEUE, CLOSE, Session, viewer_url
+from server.sessions.manager import CLIENT_QUEUE, CLOSE, STEPPED_QUEUE_POSES, Session, viewer_url
 from server.sessions.ratelimit import TokenBucket
 
 router = APIRouter()
@@ -174,7 +174,12 @@ def _handle(conn: _Connection, session: Session, message) -> None:
                     f"position {list(message.position)} is outside the workspace {list(lo)}..{list(hi)} m; "
                     "the hand's target is clamped into it",
                 )
-        session.submit_pose(message)
+        if not session.submit_pose(message):
+            conn.error(
+                ErrorCode.RATE_LIMITED,
+                f"pose {message.seq} refused: this stepped session already holds its next "
+                f"{STEPPED_QUEUE_POSES} poses; send the next after the states catch up",
+            )
     elif isinstance(message, Reset):
         session.control("reset", None)
 

@@ -38,6 +38,12 @@ class SessionCreate(BaseModel):
     seed: int | None = Field(
         default=None, ge=0, le=2**32 - 1, description="the kitchen's seed (random if unset)"
     )
+    pacing: Literal["realtime", "stepped"] = Field(
+        default="realtime",
+        description="realtime: the kitchen steps with the wall clock and follows the newest pose; "
+        "stepped: one 1/60 s tick per pose received, in order (for replays that must reproduce an "
+        "episode exactly; the kitchen stands still between poses)",
+    )
 
 
 class SessionCreated(BaseModel):
@@ -57,6 +63,7 @@ class SessionInfo(BaseModel):
     nickname: str
     device: str
     phase: str
+    pacing: str
     episode_id: str
     created_at: float = Field(description="Unix time (s)")
     controlled: bool = Field(description="a controller is connected")
@@ -90,6 +97,7 @@ async def create_session(body: SessionCreate, request: Request, response: Respon
         device=body.device.value,
         phase=body.phase,
         seed=body.seed,
+        pacing=body.pacing,
     )
     try:
         session = await _manager(request).create(spec)

@@ -20,6 +20,7 @@ import hmac
 import json
 import logging
 import multiprocessing
+import queue as queues
 import secrets
 import threading
 import time
@@ -56,6 +57,9 @@ _KEPT = frozenset({"event", "alert", "outcome"})
 CLOSE = "close"
 """The kind of the last item a connection's queue gets: the session is over, close the socket."""
 
+STEPPED_QUEUE_POSES = 600
+"""Poses a ``stepped`` session holds for its next ticks (10 s at 60 Hz); more are refused."""
+
 _CTX = multiprocessing.get_context("forkserver")
 _WORKER_MODULES = ["server.sessions.worker"]
 """Imported once in the fork server, so every worker starts with them loaded."""
@@ -79,6 +83,7 @@ class SessionSpec:
     device: str
     phase: str
     seed: int | None = None
+    pacing: str = "realtime"
 
 
 @dataclass(eq=False)
@@ -97,6 +102,8 @@ class Session:
     created_at: float = field(default_factory=time.time)
     last_activity: float = field(default_factory=time.monotonic)
     viewer_port: int | None = None
+    stepped_poses: Any = None
+    """A ``stepped`` session's queue of poses (one per tick, in order); None for real-time pacing."""
     ready: bool = False
     controller: object | None = None
     subscribers: set[asyncio.Queue] = field(default_factory=set)
@@ -120,9 +127,19 @@ class Session:
         """A controller message arrived: the session is not idle."""
         self.last_activity = time.monotonic()
 
-    def submit_pose(self, pose: Pose) -> None:
-        """Make ``pose`` the hand's target (latest pose wins; nothing queues)."""
-        self.slot.write(pose.seq, time.monotonic(), pose.position, pose.quaternion, pose.grip, pose.fingers)
+    def submit_pose(self, pose: Pose) -> bool:
+        """Make ``pose`` the hand's target: latest pose wins (nothing queues), or, in a ``stepped``
+        session, the next tick's command in order. False when a stepped session's queue is full."""
+        if self.stepped_poses is None:
+            self.slot.write(
+                pose.seq, time.monotonic(), pose.position, pose.quaternion, pose.grip, pose.fingers
+            )
+            return True
+        try:
+            self.stepped_poses.put_nowait((pose.seq, pose.position, pose.quaternion, pose.grip, pose.fingers))
+        except queues.Full:
+            return False
+        return True
 
     def in_workspace(self, position: tuple[float, float, float]) -> bool:
         lo, hi = self.workspace
@@ -161,6 +178,7 @@ class Session:
             "nickname": self.spec.nickname,
             "device": self.spec.device,
             "phase": self.spec.phase,
+            "pacing": self.spec.pacing,
             "episode_id": self.episode_id,
             "created_at": self.created_at,
             "controlled": self.controller is not None,
@@ -232,6 +250,7 @@ class SessionManager:
             episode_id=new_episode_id(),
             seed=spec.seed if spec.seed is not None else secrets.randbelow(MAX_SEED),
             slot=PoseSlot(_CTX),
+            stepped_poses=_CTX.Queue(STEPPED_QUEUE_POSES) if spec.pacing == "stepped" else None,
             workspace=(tuple(scene.workspace_lo), tuple(scene.workspace_hi)),
         )
         cfg = WorkerConfig(
@@ -251,7 +270,10 @@ class SessionManager:
         )
         parent_conn, child_conn = _CTX.Pipe(duplex=True)
         process = _CTX.Process(
-            target=run_worker, args=(cfg, child_conn, session.slot), name=f"session-{session.id}", daemon=True
+            target=run_worker,
+            args=(cfg, child_conn, session.slot, session.stepped_poses),
+            name=f"session-{session.id}",
+            daemon=True,
         )
         session.process, session.conn = process, parent_conn
         self._sessions[session.id] = session  # counted against the limit while it starts

@@ -23,12 +23,14 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import queue
 import secrets
 import signal
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
+from multiprocessing.queues import Queue
 
 from fluid import backend as fluid_backend
 from server.protocol import dump_server_message
@@ -50,6 +52,8 @@ SETTLE_S = 1.0
 """Simulated seconds an episode runs on after the task is done, so the judge sees the scene at rest."""
 MAX_CATCH_UP_S = 0.1
 """A tick later than this drops its debt: the session runs slower than real time, without a burst."""
+STEPPED_WAIT_S = 0.05
+"""s a stepped session waits for its next pose before it looks at its control messages again."""
 STATS_INTERVAL_S = 1.0
 """Wall-clock seconds between stats reports."""
 MAX_SEED = 2**31 - 1
@@ -115,10 +119,13 @@ def _open_viewer(kitchen: Kitchen, enabled: bool):
 class WorkerSession:
     """The worker's state and loop (see the module docstring)."""
 
-    def __init__(self, cfg: WorkerConfig, conn: Connection, slot: PoseSlot) -> None:
+    def __init__(
+        self, cfg: WorkerConfig, conn: Connection, slot: PoseSlot, stepped_poses: Queue | None = None
+    ) -> None:
         self.cfg = cfg
         self.conn = conn
         self.slot = slot
+        self.stepped_poses = stepped_poses
         self.store = Store.open(cfg.store_url, recover=False)
         self.kitchen = Kitchen(default_config(cfg.phase, steps_per_command=cfg.steps_per_command))
         # Flushes (compression and a commit, once a second) on the writer's thread, off the tick.
@@ -242,6 +249,8 @@ class WorkerSession:
             raise ValueError(f"unknown control message {kind!r}")
 
     def _take_pose(self) -> None:
+        if self.stepped_poses is not None:
+            return  # a stepped session's command is set by its queue, one per tick
         pose: SlotPose | None = self.slot.read_newer(self._slot_writes)
         if pose is None:
             return
@@ -283,7 +292,34 @@ class WorkerSession:
         )
         self._lags, self._applies, self._sim_time = [], [], 0.0
 
+    def run_stepped(self) -> None:
+        """A ``stepped`` session: one tick per pose, in the order they came, as fast as they come
+        (never faster than the physics runs), so a replay feeds every tick the command it had."""
+        self.start_episode(self.cfg.episode_id, self.cfg.seed)
+        stats_from = time.monotonic()
+        while self.running:
+            if self.conn.poll():
+                self.handle_control()
+                continue
+            try:
+                seq, position, quaternion, grip, fingers = self.stepped_poses.get(timeout=STEPPED_WAIT_S)
+            except queue.Empty:
+                pass
+            else:
+                self.command = Command(position, quaternion, grip, fingers)
+                self.last_seq = seq
+                self.tick()
+            if self.orphaned:
+                self.end_episode(reason="the server went away")
+            now = time.monotonic()
+            if now - stats_from >= STATS_INTERVAL_S:
+                self._report_stats(now - stats_from)
+                stats_from = now
+
     def run(self) -> None:
+        if self.stepped_poses is not None:
+            self.run_stepped()
+            return
         self.start_episode(self.cfg.episode_id, self.cfg.seed)
         deadline = time.monotonic()
         stats_from = deadline
@@ -314,7 +350,9 @@ class WorkerSession:
         self.store.close()
 
 
-def run_worker(cfg: WorkerConfig, conn: Connection, slot: PoseSlot) -> None:
+def run_worker(
+    cfg: WorkerConfig, conn: Connection, slot: PoseSlot, stepped_poses: Queue | None = None
+) -> None:
     """The worker process's entry point: run the session until told to stop or the server is gone."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server stops its workers itself on Ctrl-C
     logging.basicConfig(level=logging.INFO, format=f"%(levelname)s session {cfg.session_id}: %(message)s")
@@ -323,7 +361,7 @@ def run_worker(cfg: WorkerConfig, conn: Connection, slot: PoseSlot) -> None:
     os.environ[fluid_backend.ENV_THREADS] = str(cfg.fluid_threads)
     session = None
     try:
-        session = WorkerSession(cfg, conn, slot)
+        session = WorkerSession(cfg, conn, slot, stepped_poses)
         session.run()
         session.send("ended", "stopped")
     except BaseException as exc:

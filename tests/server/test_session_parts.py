@@ -16,9 +16,10 @@ from predictor.synthetic import make_dataset
 from predictor.training import OutcomePredictor
 from server.api import session_ws
 from server.app import create_app
-from server.protocol import parse_server_message
+from server.protocol import Pose, parse_server_message
 from server.sessions.channel import PoseSlot
 from server.sessions.live import LivePredictor
+from server.sessions.manager import Session, SessionSpec
 from server.sessions.messages import TaskSteps, outcome_message
 from server.sessions.pacing import PhaseLock
 from server.sessions.ratelimit import TokenBucket
@@ -50,6 +51,24 @@ def test_the_token_bucket_passes_its_burst_then_its_rate_and_warns_once_a_second
     assert sum(bucket.take() for _ in range(50)) == 5
     with pytest.raises(ValueError, match="rate must be > 0"):
         TokenBucket(rate=0.0, burst=1)
+
+
+def test_a_stepped_session_queues_every_pose_in_order_and_refuses_beyond_its_queue():
+    ctx = multiprocessing.get_context("spawn")
+    spec = SessionSpec(nickname="ann", consent=False, device="replay", phase="flip", pacing="stepped")
+    session = Session(
+        id="s", token="t", spec=spec, episode_id="e", seed=0, slot=PoseSlot(ctx),
+        workspace=((-1.0, -1.0, 0.0), (1.0, 1.0, 1.0)), stepped_poses=ctx.Queue(3),
+    )  # fmt: skip
+
+    def pose(seq: int) -> Pose:
+        return Pose(seq=seq, position=(0.0, 0.0, 0.1 * seq), quaternion=(1.0, 0.0, 0.0, 0.0), grip=0.0)
+
+    assert [session.submit_pose(pose(seq)) for seq in range(4)] == [True, True, True, False]
+    queued = [session.stepped_poses.get(timeout=5) for _ in range(3)]
+    assert [q[0] for q in queued] == [0, 1, 2] and queued[2][1] == (0.0, 0.0, 0.2)
+    assert session.slot.read_newer(0) is None  # the latest-pose slot stays out of it
+    assert session.public()["pacing"] == "stepped"
 
 
 def test_the_pose_slot_keeps_only_the_latest_pose():
