@@ -87,3 +87,33 @@ def test_a_replayed_flip_is_judged_as_it_was_recorded(tmp_path, capsys):
         pytest.xfail(
             f"{len(commands) - on_time} of {len(commands)} ticks ran late, and the flip ended otherwise"
         )
+
+
+def test_a_flip_replayed_into_a_stepped_session_reproduces_it_exactly(tmp_path, capsys):
+    """A ``stepped`` session runs one tick per pose, in order: every tick gets the command it had
+    when recorded, whatever the machine's load, so the physics must judge the flip alike."""
+    path, episode = recorded_flip(tmp_path, "steady", 1)
+    recorded = results_of(episode.meta)
+    with start_server(tmp_path / "server", env=SERVER_ENV) as server:
+        created = create_session(server.base_url, device="replay", seed=episode.meta.seed, pacing="stepped")
+        status = main(
+            [
+                "bridge", "replay", str(path), "--server", server.base_url, "--session", created["session_id"],
+                "--token", created["token"], "--pace", "wall", "--outcome-wait", "150",
+            ]
+        )  # fmt: skip
+        captured = capsys.readouterr()
+        assert status == 0, captured.err
+        store = Store.open(f"sqlite:///{server.data_dir / 'pancake.sqlite3'}", recover=False)
+        try:
+            replayed = store.load_episode(created["episode_id"])
+        finally:
+            store.close()
+    assert re.search(r"bridge: \d+ poses sent \(0 replaced by newer ones before sending", captured.err), (
+        captured.err
+    )
+    commands = frame_arrays(episode.frames)["target_pos"][1:]
+    ran = frame_arrays(replayed.frames)["target_pos"][1:]
+    n = min(len(commands), len(ran))  # the session judges the episode once its task is done
+    assert n > 0.9 * len(commands) and np.array_equal(commands[:n], ran[:n])
+    assert results_of(replayed.meta) == recorded and "(same;" in captured.out, captured.out
