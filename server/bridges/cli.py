@@ -177,6 +177,7 @@ def run_replay(args: argparse.Namespace) -> int:
         clock=clock,
         wake=session_clock.changed,
         align_within_s=ALIGN_WITHIN_S if args.pace == "session" else None,
+        lossless=args.pace == "steps",
     )
 
     def on_message(message: object) -> None:
@@ -280,9 +281,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     replay.add_argument("--speed", type=float, default=1.0, help="playback speed factor (default: 1)")
     replay.add_argument(
         "--pace",
-        choices=("session", "wall"),
+        choices=("session", "wall", "steps"),
         default="session",
-        help="play by the session's simulated clock (from its states; default) or the wall clock",
+        help="play by the session's simulated clock (from its states; default), the wall clock, or "
+        "'steps': every command in order, each once the last went out (for a stepped session)",
     )
     replay.add_argument(
         "--outcome-wait",

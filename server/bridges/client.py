@@ -85,8 +85,10 @@ class InputSlot:
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
+        self._taken_changed = threading.Condition(self._lock)
         self._sample: PoseSample | None = None
         self._version = 0
+        self._taken = 0
         self._resets = 0
         self._closed = False
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -94,12 +96,19 @@ class InputSlot:
         self.connected = threading.Event()
         """Set once the first ``welcome`` arrived (a recording waits for it before it plays)."""
 
-    def put(self, sample: PoseSample) -> None:
-        """Replace the current sample (from any thread)."""
+    def put(self, sample: PoseSample) -> int:
+        """Replace the current sample (from any thread); returns its version."""
         with self._lock:
             self._sample = sample
             self._version += 1
+            version = self._version
         self._notify()
+        return version
+
+    def wait_taken(self, version: int, timeout: float) -> bool:
+        """Wait until the sender has taken sample ``version`` (or a newer one); False on timeout."""
+        with self._taken_changed:
+            return self._taken_changed.wait_for(lambda: self._taken >= version, timeout=timeout)
 
     def request_reset(self) -> None:
         """Ask for one ``reset`` message (from any thread)."""
@@ -134,6 +143,8 @@ class InputSlot:
         with self._lock:
             snap = _Snapshot(self._version, self._sample, self._resets, self._closed)
             self._resets = 0
+            self._taken = self._version
+            self._taken_changed.notify_all()
             if self._event is not None:
                 self._event.clear()
             return snap

@@ -144,7 +144,8 @@ class ReplaySource:
     (a clock that returns None is waited for); ``wake``, set when the clock has news, cuts the wait
     short. With ``align_within_s``, a clock first seen at most that far from 0 (an episode that has
     just begun) counts from 0, so command ``i`` is due at ``t[i]`` exactly, and those already due go
-    out at once (the newest wins)."""
+    out at once (the newest wins). ``lossless`` waits after each frame until the client has taken it,
+    so none is replaced by the next: for a ``stepped`` session, where every pose is one tick."""
 
     def __init__(
         self,
@@ -154,6 +155,7 @@ class ReplaySource:
         clock: Callable[[], float | None] = time.monotonic,
         wake: threading.Event | None = None,
         align_within_s: float | None = None,
+        lossless: bool = False,
     ) -> None:
         if not speed > 0:
             raise ValueError(f"speed: must be > 0, got {speed!r}")
@@ -165,6 +167,7 @@ class ReplaySource:
         self._wake = wake or threading.Event()
         self.played = 0
         self.align_within_s = align_within_s
+        self.lossless = lossless
         self.joined_at: float | None = None
         """The clock's value when the replay first saw it run (s)."""
         self._thread = threading.Thread(target=self._run, name="replay", daemon=True)
@@ -197,7 +200,10 @@ class ReplaySource:
             for i, t in enumerate(self.recording.t):
                 if not self._wait_until(start + t / self.speed):
                     return
-                self.slot.put(self.recording.sample(i))
+                version = self.slot.put(self.recording.sample(i))
+                while self.lossless and not self.slot.wait_taken(version, POLL_S * 50):
+                    if self._stop.is_set():
+                        return
                 self.played += 1
         finally:
             self.slot.close()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -168,3 +169,26 @@ def test_a_just_begun_episode_is_replayed_from_its_start(stored):
         assert source.joined_at == 0.3
     finally:
         source.stop()
+
+
+def test_a_lossless_replay_waits_for_each_frame_to_be_taken(stored):
+    """For a stepped session: a slow sender takes every frame, in order, none replaced by the next."""
+    url, _, episodes = stored
+    rec = load_recording(episodes[0].meta.episode_id, url)
+    slot = InputSlot()
+    slot.connected.set()
+    source = ReplaySource(rec, slot, speed=1000.0, lossless=True).start()
+    taken, last = [], 0
+    deadline = time.monotonic() + 30
+    try:
+        while time.monotonic() < deadline:
+            snap = slot.take()
+            if snap.version != last:
+                taken.append(snap.sample.position)
+                last = snap.version
+            elif snap.closed:
+                break
+            time.sleep(0.001)  # a sender slower than the source's clock
+    finally:
+        source.stop()
+    np.testing.assert_allclose(taken, rec.positions)

@@ -42,26 +42,40 @@ def results_of(meta) -> dict[str, str]:
     return {r.phase.value: (r.failure.value if r.failure else r.outcome.value) for r in meta.results}
 
 
-def test_a_replayed_flip_is_judged_as_it_was_recorded(tmp_path, capsys):
-    path, episode = recorded_flip(tmp_path, "steady", 1)
-    recorded = results_of(episode.meta)
-    # a state after every 60 Hz tick: each recorded command goes out as soon as its tick is next
-    env = {**SERVER_ENV, "PANCAKE_STATE_RATE_HZ": "60"}
+def replay_into_a_session(
+    tmp_path: Path,
+    path: Path,
+    episode: StoredEpisode,
+    capsys,
+    env: dict[str, str],
+    pacing: str = "realtime",
+    bridge_args: tuple[str, ...] = (),
+) -> tuple:
+    """Replay the exported ``path`` through ``pancake bridge replay`` into a fresh session of the
+    episode's seed on a real server; the bridge's captured output and the replayed stored episode."""
     with start_server(tmp_path / "server", env=env) as server:
-        created = create_session(server.base_url, device="replay", seed=episode.meta.seed)
+        created = create_session(server.base_url, device="replay", seed=episode.meta.seed, pacing=pacing)
         status = main(
             [
                 "bridge", "replay", str(path), "--server", server.base_url, "--session", created["session_id"],
-                "--token", created["token"], "--outcome-wait", "150",
+                "--token", created["token"], "--outcome-wait", "150", *bridge_args,
             ]
         )  # fmt: skip
         captured = capsys.readouterr()
         assert status == 0, captured.err
         store = Store.open(f"sqlite:///{server.data_dir / 'pancake.sqlite3'}", recover=False)
         try:
-            replayed = store.load_episode(created["episode_id"])
+            return captured, store.load_episode(created["episode_id"])
         finally:
             store.close()
+
+
+def test_a_replayed_flip_is_judged_as_it_was_recorded(tmp_path, capsys):
+    path, episode = recorded_flip(tmp_path, "steady", 1)
+    recorded = results_of(episode.meta)
+    # a state after every 60 Hz tick: each recorded command goes out as soon as its tick is next
+    env = {**SERVER_ENV, "PANCAKE_STATE_RATE_HZ": "60"}
+    captured, replayed = replay_into_a_session(tmp_path, path, episode, capsys, env)
     commands = frame_arrays(episode.frames)["target_pos"][1:]  # frame k + 1 holds command k
     # the commands went out in order until the session judged the episode (its task can be done
     # before the recording's last frame); when the session's ticks bunch up (a loaded machine
@@ -94,21 +108,9 @@ def test_a_flip_replayed_into_a_stepped_session_reproduces_it_exactly(tmp_path, 
     when recorded, whatever the machine's load, so the physics must judge the flip alike."""
     path, episode = recorded_flip(tmp_path, "steady", 1)
     recorded = results_of(episode.meta)
-    with start_server(tmp_path / "server", env=SERVER_ENV) as server:
-        created = create_session(server.base_url, device="replay", seed=episode.meta.seed, pacing="stepped")
-        status = main(
-            [
-                "bridge", "replay", str(path), "--server", server.base_url, "--session", created["session_id"],
-                "--token", created["token"], "--pace", "wall", "--outcome-wait", "150",
-            ]
-        )  # fmt: skip
-        captured = capsys.readouterr()
-        assert status == 0, captured.err
-        store = Store.open(f"sqlite:///{server.data_dir / 'pancake.sqlite3'}", recover=False)
-        try:
-            replayed = store.load_episode(created["episode_id"])
-        finally:
-            store.close()
+    captured, replayed = replay_into_a_session(
+        tmp_path, path, episode, capsys, SERVER_ENV, pacing="stepped", bridge_args=("--pace", "steps")
+    )
     assert re.search(r"bridge: \d+ poses sent \(0 replaced by newer ones before sending", captured.err), (
         captured.err
     )
