@@ -416,6 +416,9 @@ class SessionManager:
         session.broadcast("error", dump_server_message(error), must_arrive=True)
         session.broadcast(CLOSE, "", must_arrive=True)
         session.conn.close()
+        if session.stepped_poses is not None:  # its worker is gone: release the queue's pipe and locks
+            session.stepped_poses.close()
+            session.stepped_poses.cancel_join_thread()
         session.exited.set()
         log.info("session %s ended (%s)", session.id, reason)
 
