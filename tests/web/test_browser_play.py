@@ -404,6 +404,5 @@ def test_an_alert_is_shown_when_a_failing_scripted_flip_is_played_through_the_pa
         alerts = page.locator("#alerts li")
         assert alerts.count() >= 1 and "flip predicted to fail" in alerts.first.inner_text()
         page.screenshot(path=artifacts / "alert.png")
-        assert page.evaluate("window.replayed") == len(commands)  # every command was played
     finally:
         end_session(server, created["session_id"], created["token"])

@@ -168,6 +168,9 @@ function onMessage(message) {
     page.target.reset(message.hand);
     page.needsSync = false;
   }
+  if (message.type === "outcome" && page.replay.active) {
+    page.replay.stop(); // the episode is judged: later commands would play into nothing
+  }
   if (message.type === "state" && page.replay.active) {
     // A replay is paced by the simulation's clock: the next command goes out as soon as it is due.
     const due = page.replay.at(message.t);
