@@ -132,7 +132,14 @@ def _play(server, created: dict, commands: list) -> tuple[_Collector, _Collector
         for seq, command in enumerate(commands):
             controller.send(_pose(seq, command.position, command.quat, command.grip))
             time.sleep(max(0.0, start + (seq + 1) / 60.0 - time.monotonic()))
-        player.join(timeout=5)  # the task ends ~1 s after the spatula is put down
+        # The task ends ~1 s after the spatula is put down: hold the last pose until then (a stepped
+        # session only ticks on poses).
+        last = commands[-1]
+        for seq in range(len(commands), len(commands) + 300):
+            if player.of("outcome"):
+                break
+            controller.send(_pose(seq, last.position, last.quat, last.grip))
+            time.sleep(1 / 60)
         if not player.of("outcome"):
             controller.send(json.dumps({"type": "reset"}))
             player.join(timeout=TIMEOUT_S)
@@ -142,7 +149,9 @@ def _play(server, created: dict, commands: list) -> tuple[_Collector, _Collector
 
 def test_a_scripted_flip_streamed_at_60_hz_is_played_judged_recorded_and_watched(server):
     kitchen_seed, commands = scripted_commands("flip", "steady", SEED)
-    created = _create(server.base_url, seed=kitchen_seed)
+    # Stepped: every streamed pose is one tick, so the open-loop commands meet the physics they were
+    # made on however slowly a loaded machine runs the session (a real-time session lets them drift).
+    created = _create(server.base_url, seed=kitchen_seed, pacing="stepped")
     player, watcher = _play(server, created, commands)
     assert player.of("outcome"), (
         f"no outcome; the controller got {[m['type'] for m in player.messages][-20:]}"
