@@ -8,11 +8,14 @@ fluid threads (one by default: a game server runs one session per core).
 
     python benchmarks/sim_rtf.py                          # both
     python benchmarks/sim_rtf.py --flip                   # flip only
+    python benchmarks/sim_rtf.py --flip --baseline DIR    # also the same flips on an older tree
     python benchmarks/sim_rtf.py --pour --sessions 2      # two pours at once, as two game sessions
     python benchmarks/sim_rtf.py --pour --baseline DIR    # also the same pour on an older tree (before/after)
 
 A baseline tree is a copy of the package's sources, e.g. ``git archive <commit> fluid sim | tar -x -C DIR``.
-Reported per pour: wall and CPU real-time factors, the setup time (kitchen creation and a first
+With a baseline, the flips run in two processes, one after the other, ``--repeat`` times each in
+turn (the machine is shared: CPU time is the number to compare, the best of the repeats the one
+least disturbed). Reported per pour: wall and CPU real-time factors, the setup time (kitchen creation and a first
 reset; this tree compiles the fluid's kernels there, older ones in the pour's first step), and the
 machine's load average (the machine is shared: rerun before
 trusting a ratio). Not a test.
@@ -32,17 +35,58 @@ from sim.config import KitchenConfig, PhaseSelect
 from sim.kitchen import Kitchen
 from sim.motions import CUP_GRASP_QUAT, play_flip, play_pour
 
+FLIPS = [(4, 0.3), (30, 0.1), (12, 3.0), (8, 1.0), (16, 0.3)]
+"""(blade angle deg, slide speed m/s) of the timed flips, over the outcome map's range."""
 
-def flip_rtf() -> None:
+
+def flip_worker() -> dict:
+    """The timed flips in this process; returns simulated time (s), wall and CPU time (s)."""
     kitchen = Kitchen(KitchenConfig(phase=PhaseSelect.FLIP))
     play_flip(kitchen, math.radians(4), 0.3)  # warm up
-    sim_t, t0 = 0.0, time.perf_counter()
-    for angle, speed in [(4, 0.3), (30, 0.1), (12, 3.0), (8, 1.0), (16, 0.3)]:
+    sim_t, t0, c0 = 0.0, time.perf_counter(), time.process_time()
+    for angle, speed in FLIPS:
         play_flip(kitchen, math.radians(angle), speed)
         sim_t += kitchen.t
-    wall = time.perf_counter() - t0
-    print(f"flip only: {sim_t:.1f} s simulated in {wall:.2f} s wall -> real-time factor {sim_t / wall:.1f}")
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     kitchen.close()
+    return {"sim": sim_t, "wall": wall, "cpu": cpu, "load": os.getloadavg()[0]}
+
+
+def _flip_row(name: str, r: dict) -> str:
+    if "error" in r:
+        return f"| {name:<22} | failed: {r['error'][:90]}"
+    return (
+        f"| {name:<22} | {r['sim']:>5.1f} | {r['sim'] / r['wall']:>8.1f} | {r['sim'] / r['cpu']:>7.1f} | "
+        f"{r['load']:>4.1f} |"
+    )
+
+
+def flip_rtf(baseline: str | None, repeat: int) -> None:
+    """Print the flips' real-time factors (wall and CPU), with a baseline tree's when given."""
+    if baseline is None:
+        r = flip_worker()
+        print(
+            f"flip only: {r['sim']:.1f} s simulated in {r['wall']:.2f} s wall, {r['cpu']:.2f} s CPU -> "
+            f"real-time factor {r['sim'] / r['wall']:.1f} (wall), {r['sim'] / r['cpu']:.1f} (cpu)"
+        )
+        return
+    print(f"# flip only, one process per run; machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}")
+    print("| run                    | sim s | RTF wall | RTF cpu | load |")
+    print("|------------------------|-------|----------|---------|------|")
+    runs: dict[str, list[dict]] = {"before": [], "after": []}
+    for _ in range(repeat):  # interleaved, so a burst of load hits both trees alike
+        for name, tree in (("before", baseline), ("after", None)):
+            r = _collect(_start(1, tree, None, "--flip-worker"))
+            print(_flip_row(f"{name} ({'baseline tree' if tree else 'this tree'})", r), flush=True)
+            if "error" not in r:
+                runs[name].append(r)
+    if runs["before"] and runs["after"]:
+        b, a = (max(runs[k], key=lambda r: r["sim"] / r["cpu"]) for k in ("before", "after"))
+        print(
+            f"best of {repeat}: before {b['sim'] / b['cpu']:.1f}, after {a['sim'] / a['cpu']:.1f} (cpu); "
+            f"ratio after/before x{(a['sim'] / a['cpu']) / (b['sim'] / b['cpu']):.2f} (cpu), "
+            f"x{(a['sim'] / a['wall']) / (b['sim'] / b['wall']):.2f} (wall)"
+        )
 
 
 def pour_worker() -> dict:
@@ -78,11 +122,11 @@ def pour_worker() -> dict:
     return out
 
 
-def _start(threads: int, tree: str | None, core: int | None) -> subprocess.Popen:
+def _start(threads: int, tree: str | None, core: int | None, worker: str = "--worker") -> subprocess.Popen:
     env = dict(os.environ, PANCAKE_FLUID_THREADS=str(threads), OMP_NUM_THREADS=str(threads))
     if tree is not None:  # the older tree's packages come first on the path
         env["PYTHONPATH"] = os.path.abspath(tree) + os.pathsep + env.get("PYTHONPATH", "")
-    cmd = [sys.executable, os.path.abspath(__file__), "--worker"]
+    cmd = [sys.executable, os.path.abspath(__file__), worker]
     if core is not None:
         cmd = ["taskset", "-c", str(core), *cmd]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
@@ -144,15 +188,20 @@ def main() -> None:
     ap.add_argument("--sessions", type=int, default=1, help="also run this many pours at once")
     ap.add_argument("--threads", type=int, default=1, help="fluid threads per pour")
     ap.add_argument("--baseline", help="a tree with older fluid/ and sim/ packages to compare against")
+    ap.add_argument("--repeat", type=int, default=3, help="flip runs per tree with --baseline")
     ap.add_argument("--pin", action="store_true", help="pin concurrent sessions to one core each (taskset)")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--flip-worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
         print(json.dumps(pour_worker()))
         return
+    if args.flip_worker:
+        print(json.dumps(flip_worker()))
+        return
     both = not (args.flip or args.pour)
     if args.flip or both:
-        flip_rtf()
+        flip_rtf(args.baseline, args.repeat)
     if args.pour or both:
         pour_rtf(args.sessions, args.threads, args.baseline, args.pin)
 
