@@ -101,16 +101,26 @@ def wall_hydrostatic(st: ti.template(), d: ti.f32, nrm: vec3) -> ti.f32:
 
 
 @ti.func
+def pressure_grad(st: ti.template(), r: vec3, rl: ti.f32) -> vec3:
+    """The pressure force's kernel gradient: spiky (eq. 5), calibrated to the lattice (see
+    fluid.world._gradient_scale) [1/m^4]; r = x_i - x_j [m], rl = |r|."""
+    return st.grad_scale * spiky_grad(r, rl, st.h)
+
+
+@ti.func
 def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight: ti.f32, dt: ti.f32) -> vec3:
     """Explicit part of eq. (1) for particle i: (-grad p + f_surface) / rho_i + g  [m/s^2].
 
     - pressure (``with_pressure``, WCSPH): the symmetric, momentum-conserving form of eq. (5),
-      ``-sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2) grad W_spiky`` (Monaghan 1992). Boundary particles
-      (Akinci et al. 2012, eq. 10) and walls enter the same symmetric form with rho_b = rho0 and the
-      boundary pressure ``p_b = max(p_i, Shepard average of the neighbours' p)``, plus the
-      hydrostatic head for walls (Adami et al. 2012). Mirroring p_b = p_i alone lets a particle with
-      p_i = 0 be pressed into the wall by its neighbours; the extrapolation alone makes the wall
-      deaf to the particle's own pressure, which stalls PCISPH's per-particle correction.
+      ``-sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2) grad W_spiky`` (Monaghan 1992; the gradient
+      calibrated to the lattice, :func:`pressure_grad`). Boundary particles
+      and walls push with the particle's own pressure only, ``-psi_b p_i/rho_i^2 grad W_ib``
+      (Akinci et al. 2012, eq. 10; the walls' psi is the continuum ``rho0 s`` of their density
+      support): a force that depends on the particle's own state only, so a resting fluid has an
+      equilibrium. A wall pressure taken from the neighbours (a Shepard extrapolation, a
+      hydrostatic head) does work on a resting column: it drove a convection cell (the middle
+      rising at 1 cm/s, viscous shear carrying 7 % of the weight, the pressure at depth 14 % high)
+      and at 0.5 Pa s boiled the column to 2.7 m/s.
     - surface tension from the colour field c = sum_j m_j/rho_j W_poly6 (Mueller et al. 2003,
       eq. 15-19; Kelager 2006, sec. 4.6): the surface force ``f = sigma kappa n`` on particles whose
       normal n = grad c exceeds the threshold (Brackbill et al. 1992, CSF). The curvature is the
@@ -138,9 +148,6 @@ def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight
     surface_i = nni > st.threshold
     nhat_i = ni / nni if surface_i else ti.Vector([0.0, 0.0, 0.0])
     kappa = 0.0
-    w0 = m / ri * poly6(0.0, h)
-    sh_w = w0  # Shepard weights and weighted pressures for the boundary pressure
-    sh_p = w0 * st.p[i]
     for k in range(st.nbc[i]):
         j = st.nbl[i, k]
         r = xi - st.x[j]
@@ -155,13 +162,7 @@ def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight
             if surface_i and nnj > st.threshold:
                 kappa -= vol_j * (nj / nnj - nhat_i).dot(poly6_grad(r, r2, h))
         if ti.static(with_pressure):
-            a_pres -= m * (dpi + st.p[j] / (rj * rj)) * spiky_grad(r, rl, h)
-            wj = vol_j * poly6(r2, h)
-            sh_w += wj
-            sh_p += wj * st.p[j]
-    dpb = 0.0
-    if ti.static(with_pressure):
-        dpb = ti.max(st.p[i], sh_p / sh_w) / (st.rho0 * st.rho0)
+            a_pres -= m * (dpi + st.p[j] / (rj * rj)) * pressure_grad(st, r, rl)
     for k in range(st.bnbc[i]):
         b = st.bnbl[i, k]
         r = xi - st.bx[b]
@@ -173,7 +174,7 @@ def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight
         diag += cb
         vb_sum += cb * st.bv[b]
         if ti.static(with_pressure):
-            ap = -st.bpsi[b] * (dpi + dpb) * spiky_grad(r, rl, h)
+            ap = -st.bpsi[b] * dpi * pressure_grad(st, r, rl)
             a_pres += ap
             f_body = -weight * m * ap
             st.body_force[body] += f_body
@@ -184,8 +185,7 @@ def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight
             if act == 1 and d < h:
                 diag += st.box_friction[w] * wall_visc_lap(d, h)
                 if ti.static(with_pressure):
-                    dpw = dpb + wall_hydrostatic(st, d, nrm) / (st.rho0 * st.rho0)
-                    a_pres += st.rho0 * (dpi + dpw) * wall_slice_spiky(d, h) * nrm
+                    a_pres += st.rho0 * st.wall_scale * dpi * wall_slice_spiky(d, h) * nrm
     k_visc = dt * st.mu / ri
     st.vdiag[i] = k_visc * diag
     st.vbnd[i] = k_visc * vb_sum

@@ -48,12 +48,13 @@ class GridFields:
 class FluidState:
     """All fields of a world. Shapes: fluid (capacity,), boundary (boundary_capacity,), bodies (max_bodies,)."""
 
-    def __init__(self, cfg: FluidConfig, mass: float, wall_scale: float, arch: str):
+    def __init__(self, cfg: FluidConfig, mass: float, wall_scale: float, grad_scale: float, arch: str):
         pre = cfg.preset
         # compile-time constants of this world
         self.h = float(cfg.support_radius)  # [m]
         self.mass = float(mass)  # [kg]
         self.wall_scale = float(wall_scale)  # lattice calibration of the analytic walls [1]
+        self.grad_scale = float(grad_scale)  # lattice calibration of the pressure gradient [1]
         self.rho0 = float(pre.rest_density)  # [kg/m^3]
         self.mu = float(pre.viscosity)  # [Pa s]
         self.sigma = float(pre.surface_tension)  # [N/m]

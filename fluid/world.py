@@ -17,7 +17,7 @@ from .backend import init_backend
 from .config import FluidConfig, SolverKind
 from .dfsph import DFSPHSolver
 from .errors import NonFiniteStateError
-from .kernels import lattice_offsets, poly6_np
+from .kernels import lattice_offsets, poly6_np, spiky_grad_np
 from .pcisph import PCISPHSolver
 from .state import FluidState
 from .walls import INSIDE, MAX_BOXES, SOLID, box_distance_np
@@ -76,6 +76,21 @@ def _wall_scale(spacing: float, h: float, lattice_w: float) -> float:
     return float(missing / (c * (f(h) - f(d))))
 
 
+def _gradient_scale(spacing: float, h: float, lattice_w: float) -> float:
+    """Scale of the spiky gradient in the pressure force so that the discrete gradient of a linear
+    field is exact on the emission lattice [1].
+
+    ``sum_j V_j (x_j - x_i) (grad W_ij)^T`` is the identity for the continuous kernel, but its lattice
+    sum with a 2-spacing support is 0.947 I: a column then needs a 5 % steeper pressure, and the
+    disordered packing a resting column settles into needed 15 %. As the particle mass makes the
+    summed density exact on the lattice, this makes the summed pressure gradient exact there.
+    """
+    off = lattice_offsets(spacing, h)
+    g = spiky_grad_np(off, h)  # off = x_i - x_j
+    m_zz = -np.sum(off[:, 2] * g[:, 2]) / lattice_w  # V_j = 1 / lattice_w (mass / rho0)
+    return float(1.0 / m_zz)
+
+
 # Every world's device state and solver, kept alive for the process's lifetime: Taichi keys the
 # kernels it compiled for a ``ti.data_oriented`` object by the object's id, so a new object that
 # reused a freed one's id would run the old kernels on the old (destroyed) fields. The fields
@@ -113,7 +128,10 @@ class FluidWorld:
         # Mass such that a particle inside a full emission lattice has exactly rho0 (eq. 4).
         lattice_w = poly6_np(np.linalg.norm(lattice_offsets(cfg.spacing, h), axis=1), h).sum()
         self._mass = float(pre.rest_density / lattice_w)
-        self._st = FluidState(cfg, self._mass, _wall_scale(cfg.spacing, h, lattice_w), self.arch)
+        self._st = FluidState(
+            cfg, self._mass, _wall_scale(cfg.spacing, h, lattice_w), _gradient_scale(cfg.spacing, h, lattice_w),
+            self.arch,
+        )  # fmt: skip
         if cfg.solver is SolverKind.WCSPH:
             self._solver: WCSPHSolver = WCSPHSolver(self._st, cfg.viscosity_sweeps)
         elif cfg.solver is SolverKind.DFSPH:

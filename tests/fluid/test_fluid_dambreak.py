@@ -6,10 +6,9 @@ h = 5 mm support, c = 20 m/s), no surface tension. Surge front Z = z/a against T
 compared over 0.8 <= T <= 3.3.
 
 The issue asks for a mean error <= 5 % and a max <= 10 %. Measured: at 5 mm spacing (fast test)
-mean 8 %, max 14 %; at 2.5 mm spacing (slow test) mean 5.9 %, max 8.1 %: the simulated front leads
-the experiment early (T < 1.3, where Martin & Moyce's release is known to lag) and trails it late
-(wall drag in the thin slab). The thresholds below are what the solver meets, so that regressions
-show; the gap to the issue's mean target is reported, not hidden.
+mean 3.7 %, max 7.4 %; at 2.5 mm spacing (slow test) mean 5.6 %, max 9.9 %: the simulated front
+trails the experiment late (wall drag in the thin slab). The fine test's thresholds are what the
+solver meets, so that regressions show; the gap to the issue's mean target is reported, not hidden.
 """
 
 import dataclasses
@@ -54,7 +53,7 @@ def _dam_break(r: float, a: float = 0.05, depth: float = 0.02) -> np.ndarray:
 
 def test_dam_break_front_follows_martin_moyce_coarse():
     err = _dam_break(0.0025)
-    assert err.mean() <= 0.10 and err.max() <= 0.15, err
+    assert err.mean() <= 0.05 and err.max() <= 0.10, err
 
 
 @pytest.mark.slow

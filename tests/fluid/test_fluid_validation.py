@@ -62,11 +62,10 @@ def _hydrostatic(solver: SolverKind, r: float, width: float, height: float, t_en
     }
 
 
-# The issue asks for the pressure at depth within 15 % of rho0 g depth. Measured: +10 % near the top
-# to +28 % at 80 % depth (the symmetric spiky pressure gradient of eq. 5 under-estimates the
-# gradient on a settled, disordered particle arrangement, so the column needs a steeper pressure).
-# Asserted here is what the solver meets, so that a regression shows.
-PRESSURE_TOLERANCE = 0.3
+# Pressure at depth within 15 % of rho0 g depth (the issue's bound). Measured at 35, 50, 65 and 80 %
+# depth: fast column 1.13, 1.06, 1.05, 1.06; fine column 0.92, 0.96, 0.99, 1.01 (the shallowest probe
+# reads high by a near-surface offset of about rho0 g r).
+PRESSURE_TOLERANCE = 0.15
 
 
 def test_hydrostatic_column_wcsph():
