@@ -69,7 +69,6 @@ def worker_ours(solver: str, n: int, t_end: float) -> dict:
         dfsph_tolerance=0.001,  # 0.1 %, as SPlisHSPlasH's maxError below
         dfsph_divergence_tolerance=0.001,
         max_dt=0.005 if solver == "dfsph" else 1 / 240,  # SPlisHSPlasH's cflMaxTimeStepSize
-        dfsph_gradient="spiky",  # the poly6 gradient clumps in the surge (27 % peak compression)
     )
     w = FluidWorld(cfg)
     w.add_static_box_boundary((0.0, 0.0, 0.0), BOX, inside=True, friction=0.0)

@@ -67,9 +67,10 @@ class FluidConfig:
     # substeps unbounded). Bounded, a large compression is undone over a few substeps.
     # It must exceed the flow's impact speeds (a 1 m dam break's surge: 4.4 m/s).
     dfsph_max_correction_speed: float = 5.0  # [m/s]
-    # DFSPH: kernel gradient of the solves, "poly6" (fewest iterations: the kitchen) or "spiky" (no
-    # clumping in violent flows: the dam break), see fluid.dfsph
-    dfsph_gradient: str = "poly6"
+    # DFSPH: kernel gradient of the solves, "spiky" (pairs repel at any distance) or "poly6" (about
+    # half the iterations, but close pairs barely repel: a resting column clumps at the floor and
+    # sinks, a dam break peaks at 27 % compression), see fluid.dfsph
+    dfsph_gradient: str = "spiky"
     viscosity_sweeps: int = 3  # Jacobi sweeps of the implicit viscosity step per substep [1]
     wall_margin: float = 0.9  # closest approach of a particle centre to a static wall, in radii [1]
     surface_threshold: float = 0.32  # colour-gradient threshold |n| * h above which sigma acts [1]

@@ -62,6 +62,9 @@ class Batter:
             pcisph_tolerance=bc.tolerance,
             # a jet from 35 cm lands at ~2.6 m/s; the default 5 m/s lets a squeezed particle's kick run away
             dfsph_max_correction_speed=1.0,
+            # half the iterations of the spiky default, for real time (the pour's RTF 1.42 -> 0.94 with
+            # spiky); close pairs barely repel, so the batter packs a little denser at the cup's floor
+            dfsph_gradient="poly6",
             domain_min=bc.domain_lo,
             domain_max=bc.domain_hi,
             capacity=capacity,
