@@ -15,8 +15,7 @@ bound (anti-windup: pressing against the griddle never winds up a large push).
 from __future__ import annotations
 
 import math
-
-import numpy as np
+from collections.abc import Sequence
 
 from sim.config import ControllerConfig
 from sim.transforms import conjugate, multiply, to_rotvec
@@ -43,16 +42,16 @@ class WristController:
 
     def compute(
         self,
-        pos: np.ndarray,
-        quat: np.ndarray,
-        lin_vel: np.ndarray,
-        ang_vel: np.ndarray,
-        target_pos: np.ndarray,
-        target_quat: np.ndarray,
-        target_vel: np.ndarray,
-        target_ang_vel: np.ndarray,
+        pos: Sequence[float],
+        quat: Sequence[float],
+        lin_vel: Sequence[float],
+        ang_vel: Sequence[float],
+        target_pos: Sequence[float],
+        target_quat: Sequence[float],
+        target_vel: Sequence[float],
+        target_ang_vel: Sequence[float],
         dt: float,
-    ) -> tuple[np.ndarray, np.ndarray]:
+    ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """Force (3,) N and torque (3,) N m, world frame, to apply on the wrist this step.
 
         ``pos``/``quat``: the palm's pose (m, wxyz); ``lin_vel``/``ang_vel``: its velocity (m/s, rad/s);
@@ -75,7 +74,7 @@ class WristController:
         n = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
         if n > cfg.max_force:
             f = [v * cfg.max_force / n for v in f]
-        er = to_rotvec(multiply(target_quat, conjugate(quat)))
+        er = to_rotvec(multiply(target_quat, conjugate(quat))).tolist()
         lim_r = cfg.integral_torque_limit / (inertia * self._rki)
         ir = self._int_r
         for i in range(3):
@@ -88,4 +87,4 @@ class WristController:
         n = math.sqrt(tq[0] * tq[0] + tq[1] * tq[1] + tq[2] * tq[2])
         if n > cfg.max_torque:
             tq = [v * cfg.max_torque / n for v in tq]
-        return np.array(f), np.array(tq)
+        return (f[0], f[1], f[2]), (tq[0], tq[1], tq[2])

@@ -34,10 +34,16 @@ def normalize(q: Sequence[float]) -> np.ndarray:
     return -q if q[0] < 0 else q
 
 
+def _plain(q: Sequence[float]) -> Sequence[float]:
+    """A float64 array's values as Python floats (the same numbers, several times faster to multiply
+    than the numpy scalars its elements are); anything else as it is."""
+    return q.tolist() if isinstance(q, np.ndarray) and q.dtype == np.float64 else q
+
+
 def multiply(a: Sequence[float], b: Sequence[float]) -> np.ndarray:
     """Hamilton product ``a * b`` (apply b, then a) of wxyz quaternions."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
+    aw, ax, ay, az = _plain(a)
+    bw, bx, by, bz = _plain(b)
     return np.array(
         [
             aw * bw - ax * bx - ay * by - az * bz,
@@ -61,16 +67,25 @@ def from_axis_angle(axis: Sequence[float], angle: float) -> np.ndarray:
     return np.array([math.cos(0.5 * angle), axis[0] * s, axis[1] * s, axis[2] * s])
 
 
+def norm(v: np.ndarray) -> float:
+    """Euclidean length of a float64 vector, bit for bit ``np.linalg.norm(v)`` at a third of its cost.
+
+    (``np.linalg.norm`` is ``sqrt(v.dot(v))``; the dot product runs in BLAS, whose rounding a plain
+    float sum does not reproduce, so the results a simulation produced stay the same only this way.)
+    """
+    return math.sqrt(v.dot(v))
+
+
 def to_rotvec(q: Sequence[float]) -> np.ndarray:
     """Rotation vector (axis * angle, rad, angle in [0, pi]) of a unit quaternion."""
-    q = np.asarray(q, dtype=np.float64)
-    if q[0] < 0:
-        q = -q
-    v = q[1:]
-    s = float(np.linalg.norm(v))
+    w, x, y, z = float(q[0]), float(q[1]), float(q[2]), float(q[3])
+    if w < 0:
+        w, x, y, z = -w, -x, -y, -z
+    v = np.array((x, y, z))
+    s = norm(v)
     if s < 1e-12:
         return 2.0 * v
-    angle = 2.0 * math.atan2(s, q[0])
+    angle = 2.0 * math.atan2(s, w)
     return v * (angle / s)
 
 
@@ -85,20 +100,37 @@ def rotate(q: Sequence[float], v: Sequence[float]) -> np.ndarray:
     )
 
 
+class Slerp:
+    """Spherical interpolation from ``a`` (s=0) to ``b`` (s=1) along the short arc, set up once for
+    the many ``s`` of one segment (the kitchen interpolates every physics step between commands)."""
+
+    def __init__(self, a: Sequence[float], b: Sequence[float]):
+        a = np.asarray(a, dtype=np.float64)
+        b = np.asarray(b, dtype=np.float64)
+        d = float(np.dot(a, b))
+        if d < 0.0:
+            b, d = -b, -d
+        self._a, self._b = a, b
+        self._linear = d > 0.9995  # nearly parallel: normalised linear interpolation
+        if self._linear:
+            self._delta = b - a
+        else:
+            self._theta = math.acos(min(1.0, d))
+            self._sin = math.sin(self._theta)
+
+    def __call__(self, s: float) -> np.ndarray:
+        """The unit quaternion (4,) wxyz at ``s`` in [0, 1]."""
+        if self._linear:
+            out = self._a + s * self._delta
+            return out / norm(out)
+        sa = math.sin((1.0 - s) * self._theta) / self._sin
+        sb = math.sin(s * self._theta) / self._sin
+        return sa * self._a + sb * self._b
+
+
 def slerp(a: Sequence[float], b: Sequence[float], s: float) -> np.ndarray:
     """Spherical interpolation from ``a`` (s=0) to ``b`` (s=1) along the short arc."""
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    d = float(np.dot(a, b))
-    if d < 0.0:
-        b, d = -b, -d
-    if d > 0.9995:
-        out = a + s * (b - a)
-        return out / np.linalg.norm(out)
-    theta = math.acos(min(1.0, d))
-    sa = math.sin((1.0 - s) * theta) / math.sin(theta)
-    sb = math.sin(s * theta) / math.sin(theta)
-    return sa * a + sb * b
+    return Slerp(a, b)(s)
 
 
 def angle_between(a: Sequence[float], b: Sequence[float]) -> float:
