@@ -21,6 +21,8 @@ from pybullet_utils.bullet_client import BulletClient
 from sim.config import GraspConfig
 from sim.episode import HeldObject
 from sim.hand import Hand
+from sim.scene import BaseStates
+from sim.transforms import norm
 
 
 class ReleaseReason(enum.StrEnum):
@@ -53,10 +55,19 @@ class GraspChange:
 
 
 class GraspAssist:
-    """The assisted-grasp state machine for one hand and a set of graspable objects."""
+    """The assisted-grasp state machine for one hand and a set of graspable objects; ``bases`` is the
+    world's per-step cache of base states (the kitchen clears it after every physics step)."""
 
-    def __init__(self, client: BulletClient, cfg: GraspConfig, hand: Hand, objects: list[GraspObject]):
+    def __init__(
+        self,
+        client: BulletClient,
+        cfg: GraspConfig,
+        hand: Hand,
+        objects: list[GraspObject],
+        bases: BaseStates,
+    ):
         self.client = client
+        self.bases = bases
         self.cfg = cfg
         self.hand = hand
         self.objects = {o.kind: o for o in objects}
@@ -79,9 +90,11 @@ class GraspAssist:
 
     def _relative(self, obj: GraspObject) -> tuple[np.ndarray, np.ndarray]:
         c = self.client
-        hp, hq = c.getBasePositionAndOrientation(self.hand.body)
+        hand = self.bases[self.hand.body]
+        hp, hq = hand.pos, hand.xyzw
         if obj.link < 0:
-            op, oq = c.getBasePositionAndOrientation(obj.body)
+            base = self.bases[obj.body]
+            op, oq = base.pos, base.xyzw
         else:
             op, oq = c.getLinkState(obj.body, obj.link, computeForwardKinematics=True)[
                 :2
@@ -107,14 +120,14 @@ class GraspAssist:
         assert self._cid is not None and self._rel is not None
         state = self.client.getConstraintState(self._cid)
         self.force = np.array(state[:3])
-        load = float(np.linalg.norm(self.force))
+        load = norm(self.force)
         self._over = self._over + 1 if load > self.cfg.break_force else 0
         reason = None
         if grip < self.cfg.release_grip:
             reason = ReleaseReason.OPENED
         elif self._over >= self.cfg.break_steps:
             reason = ReleaseReason.OVERLOAD
-        elif float(np.linalg.norm(self._relative(obj)[0] - self._rel[0])) > self.cfg.slip_distance:
+        elif norm(self._relative(obj)[0] - self._rel[0]) > self.cfg.slip_distance:
             reason = ReleaseReason.SLIPPED
         if reason is not None:
             self._detach(obj)

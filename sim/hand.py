@@ -15,7 +15,7 @@ from pybullet_utils.bullet_client import BulletClient
 
 from sim.config import HandConfig
 from sim.hand_urdf import write_hand_urdf
-from sim.transforms import to_wxyz, to_xyzw
+from sim.transforms import to_xyzw
 
 N_JOINTS = 12
 FINGER_JOINT_IDS = ((0, 1, 2), (3, 4, 5), (6, 7, 8), (9, 10, 11))  # index, middle, ring, thumb
@@ -107,20 +107,10 @@ class Hand:
 
     # --- wrist -----------------------------------------------------------------------------------
 
-    def pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """Palm position (3,) m and orientation (4,) wxyz, world frame."""
-        pos, orn = self.client.getBasePositionAndOrientation(self.body)
-        return np.array(pos), to_wxyz(orn)
-
-    def velocity(self) -> tuple[np.ndarray, np.ndarray]:
-        """Palm linear (3,) m/s and angular (3,) rad/s velocity, world frame."""
-        v, w = self.client.getBaseVelocity(self.body)
-        return np.array(v), np.array(w)
-
     def apply_wrench(
         self, force: Sequence[float], torque: Sequence[float], position: Sequence[float]
     ) -> None:
         """Apply ``force`` (N) at ``position`` (the palm centre, m) and ``torque`` (N m), world frame, this step."""
         c = self.client
-        c.applyExternalForce(self.body, -1, tuple(force), tuple(position), pybullet.WORLD_FRAME)
+        c.applyExternalForce(self.body, -1, force, position, pybullet.WORLD_FRAME)
         c.applyExternalTorque(self.body, -1, tuple(torque), pybullet.WORLD_FRAME)

@@ -36,16 +36,17 @@ from sim.events import EventDetector, Sensors, frame_index_at
 from sim.grasp import GraspAssist, GraspObject
 from sim.hand import Hand
 from sim.pancake import Pancake, PancakeShape
-from sim.scene import build_static_scene, make_client, on_griddle_xy
+from sim.scene import BaseState, BaseStates, build_static_scene, make_client, on_griddle_xy
 from sim.spatula import HANDLE_LINK, Spatula, blade_edge_local
 from sim.transforms import (
     IDENTITY_WXYZ,
+    Slerp,
     conjugate,
     from_axis_angle,
     multiply,
+    norm,
     normalize,
     rotate,
-    slerp,
     to_rotvec,
 )
 
@@ -232,6 +233,7 @@ class Kitchen:
         jitter = cfg.randomize_start
         self.client = make_client(cfg.solver)
         c = self.client
+        self._bases = BaseStates(c)
         self.scene = build_static_scene(c, cfg.scene)
         c.changeDynamics(self.scene.griddle, -1, collisionMargin=COLLISION_MARGIN)
         hand_start = np.array(cfg.hand_start) + rng.uniform(-jitter, jitter, 3) * np.array([1, 1, 0.5])
@@ -260,6 +262,7 @@ class Kitchen:
                 GraspObject(HeldObject.CUP, self.cup.body, self.cup.links),
                 GraspObject(HeldObject.SPATULA, self.spatula.body, self.spatula.links, link=HANDLE_LINK),
             ],
+            self._bases,
         )
         self.detector = EventDetector(cfg.events)
         self.settle = SettleClock(cfg.cooking)
@@ -272,8 +275,8 @@ class Kitchen:
             self._counts = self._fluid_counts()
         self._step_index = 0
         self._t = 0.0
-        p, q = self.hand.pose()
-        self._target = _Target(p, q, 0.0, np.zeros(4))
+        hand = self._bases[self.hand.body]
+        self._target = _Target(np.array(hand.pos), np.array(hand.quat), 0.0, np.zeros(4))
         self._episode = _Episode()
         self._fluid_wrench = (np.zeros(3), np.zeros(3))
         self._last_sensors = Sensors(t=0.0)
@@ -369,14 +372,15 @@ class Kitchen:
         self._target = _Target(clamped, quat, grip, finger_values, is_clamped)
         n = cfg.steps_per_command
         span = n * PHYSICS_DT
-        v_ff = (clamped - prev.pos) / span
-        w_ff = to_rotvec(multiply(quat, conjugate(prev.quat))) / span
+        delta = clamped - prev.pos
+        v_ff = (delta / span).tolist()
+        w_ff = (to_rotvec(multiply(quat, conjugate(prev.quat))) / span).tolist()
+        arc = Slerp(prev.quat, quat)
         self.hand.set_fingers(finger_values)
         for i in range(n):
             s = (i + 1) / n
-            ref_p = prev.pos + s * (clamped - prev.pos)
-            ref_q = slerp(prev.quat, quat, s)
-            events.extend(self._physics_step(ref_p, ref_q, v_ff, w_ff, grip))
+            ref_p = (prev.pos + s * delta).tolist()
+            events.extend(self._physics_step(ref_p, arc(s), v_ff, w_ff, grip))
         # Checked once per command: a blow-up cannot raise a debounced event within one command.
         reason = self._blow_up()
         if reason:
@@ -417,13 +421,21 @@ class Kitchen:
         return self.run([command] * n)
 
     def _physics_step(
-        self, ref_p: np.ndarray, ref_q: np.ndarray, v_ff: np.ndarray, w_ff: np.ndarray, grip: float
+        self,
+        ref_p: Sequence[float],
+        ref_q: Sequence[float],
+        v_ff: Sequence[float],
+        w_ff: Sequence[float],
+        grip: float,
     ) -> list[Event]:
+        """One 1/240 s step towards the reference pose ``ref_p`` (3,) m / ``ref_q`` (4,) wxyz moving at
+        ``v_ff`` (3,) m/s / ``w_ff`` (3,) rad/s; returns its events."""
         c = self.client
-        hp, hq = self.hand.pose()
-        hv, hw = self.hand.velocity()
-        force, torque = self.controller.compute(hp, hq, hv, hw, ref_p, ref_q, v_ff, w_ff, PHYSICS_DT)
-        self.hand.apply_wrench(force, torque, hp)
+        hand = self._bases[self.hand.body]  # as the last step left it
+        force, torque = self.controller.compute(
+            hand.pos, hand.quat, hand.lin, hand.ang, ref_p, ref_q, v_ff, w_ff, PHYSICS_DT
+        )
+        self.hand.apply_wrench(force, torque, hand.pos)
         self.spatula.apply_hinge_spring()
         if self.batter is not None:
             f, tq = self._fluid_wrench
@@ -432,13 +444,14 @@ class Kitchen:
                 c.applyExternalForce(self.cup.body, -1, f.tolist(), origin.tolist(), pybullet.WORLD_FRAME)
                 c.applyExternalTorque(self.cup.body, -1, tq.tolist(), pybullet.WORLD_FRAME)
         c.stepSimulation()
+        self._bases.clear()
         self._t += PHYSICS_DT
         events: list[Event] = []
         for change in self.grasp.update(grip):
             events.extend(self._grasp_event(change))
         for kind in self.detector.pending_releases():
             body = self.cup.body if kind is HeldObject.CUP else self.spatula.body
-            vz = c.getBaseVelocity(body)[0][2]
+            vz = self._bases[body].lin[2]
             ev = self.detector.check_dropped(kind, self._t, vz, self.grasp.held is kind)
             if ev is not None:
                 events.append(ev)
@@ -463,7 +476,7 @@ class Kitchen:
         if change.attached:
             return [self.detector.event(kind, t, links=change.links)]
         body = self.cup.body if change.kind is HeldObject.CUP else self.spatula.body
-        z = self.client.getBasePositionAndOrientation(body)[0][2]
+        z = self._bases[body].pos[2]
         self.detector.released(change.kind, t, z)
         return [self.detector.event(kind, t, reason=change.reason.value, load=change.load)]
 
@@ -532,15 +545,12 @@ class Kitchen:
 
     def _blow_up(self) -> str:
         """A reason string when a body's state is non-finite or absurd, else ''."""
-        c = self.client
         bodies = [("hand", self.hand.body), ("cup", self.cup.body), ("spatula", self.spatula.body)]
         if self.pancake is not None:
             bodies.append(("pancake", self.pancake.body))
         for name, body in bodies:
-            p, q = c.getBasePositionAndOrientation(body)
-            v, w = c.getBaseVelocity(body)
-            vals = (*p, *q, *v, *w)
-            if not all(math.isfinite(x) for x in vals):
+            p, q, _, v, w = self._bases[body]
+            if not all(map(math.isfinite, (*p, *q, *v, *w))):
                 return f"{name} state is not finite"
             if (
                 math.sqrt(sum(x * x for x in p)) > MAX_DISTANCE
@@ -567,48 +577,50 @@ class Kitchen:
         if pk is None:
             return s
         s.pancake_present = True
+        base = self._bases[pk.body]
         pts = c.getContactPoints(bodyA=sp, bodyB=pk.body)
         s.spatula_touches_pancake = bool(pts)
-        if pts:
-            p, q = pk.pose()
-            for pt in pts:
-                if pt[3] != -1 or pt[7][2] > -0.5:  # blade below the pancake: normal on it points down
-                    continue
-                edge = self._blade_edge_world()
-                local = rotate(conjugate(q), edge - p)
-                sh = pk.shape
-                if (local[0] / sh.a) ** 2 + (local[1] / sh.b) ** 2 < 1.0:
-                    s.blade_under_pancake = True
-                    break
+        s.blade_under_pancake = self._blade_under(pts, base)
         aabb = c.getAABB(pk.body)
         s.pancake_bottom_z = float(aabb[0][2])
-        com = pk.com()
+        com = base.pos
         s.pancake_com_z = float(com[2])
         s.pancake_on_griddle_xy = on_griddle_xy(self.config.scene, com[0], com[1])
         s.pancake_touches_griddle = bool(c.getContactPoints(bodyA=pk.body, bodyB=g))
-        s.pancake_up_z = float(pk.up()[2])
-        v, _ = pk.velocity()
-        s.pancake_speed = float(np.linalg.norm(v))
+        s.pancake_up_z = float(pk.up(base)[2])
+        s.pancake_speed = norm(np.array(base.lin))
         self._last_sensors = s
         return s
 
+    def _blade_under(self, pts: Sequence[tuple], pancake: BaseState) -> bool:
+        """Whether the blade is under the pancake: one of the spatula-pancake contact points ``pts``
+        has the blade below the pancake (the normal on it points down) and the blade's edge lies inside
+        the pancake's footprint. ``pancake``: its base state this step."""
+        # Link -1 is the blade; ``not > -0.5`` (not ``<= -0.5``) lets a non-finite normal count as down.
+        if not any(pt[3] == -1 and not pt[7][2] > -0.5 for pt in pts):
+            return False
+        p, q = self.pancake.pose(pancake)
+        local = rotate(conjugate(q), self._blade_edge_world() - p)
+        sh = self.pancake.shape
+        return (local[0] / sh.a) ** 2 + (local[1] / sh.b) ** 2 < 1.0
+
     def _blade_edge_world(self) -> np.ndarray:
-        p, q = self.spatula.blade_pose()
+        p, q = self.spatula.blade_pose(self._bases[self.spatula.body])
         return p + rotate(q, blade_edge_local(self.config.spatula))
 
     # --- state -----------------------------------------------------------------------------------
 
     def _read_state(self) -> KitchenState:
-        hp, hq = self.hand.pose()
-        hv, hw = self.hand.velocity()
+        hand = self._bases[self.hand.body]
         cp, cq = self.cup.pose()
         spp, spq = self.spatula.pose()
         bend = self.spatula.bend()
         s = self._last_sensors
         pk = self.pancake
         if pk is not None:
-            pp, pq = pk.pose()
-            up_z = float(pk.up()[2])
+            base = self._bases[pk.body]
+            pp, pq = pk.pose(base)
+            up_z = float(pk.up(base)[2])
         else:
             pp, pq, up_z = np.zeros(3), IDENTITY_WXYZ.copy(), 1.0
         load = 0.0
@@ -619,10 +631,10 @@ class Kitchen:
         return KitchenState(
             t=self._t,
             frame_index=frame_index_at(self._t),
-            hand_pos=hp,
-            hand_quat=hq,
-            hand_lin_vel=hv,
-            hand_ang_vel=hw,
+            hand_pos=np.array(hand.pos),
+            hand_quat=np.array(hand.quat),
+            hand_lin_vel=np.array(hand.lin),
+            hand_ang_vel=np.array(hand.ang),
             target_pos=tg.pos.copy(),
             target_quat=tg.quat.copy(),
             grip=tg.grip,
@@ -633,7 +645,7 @@ class Kitchen:
             cup_load=load,
             spatula_pos=spp,
             spatula_quat=spq,
-            blade_pitch=self.spatula.blade_pitch(),
+            blade_pitch=self.spatula.blade_pitch(self._bases[self.spatula.body]),
             blade_bend=float(bend),
             pancake_present=pk is not None,
             pancake_pos=pp,

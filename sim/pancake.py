@@ -15,7 +15,8 @@ import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
-from sim.transforms import from_axis_angle, rotate, to_wxyz, to_xyzw
+from sim.scene import BaseState
+from sim.transforms import from_axis_angle, rotate, to_xyzw
 
 SEGMENTS = 24
 ANGULAR_DAMPING = 0.9
@@ -144,24 +145,16 @@ class Pancake:
         )
         self.links = (-1,)
 
-    def pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """Pancake frame origin (underside centre, 3,) m and orientation (4,) wxyz, world frame."""
-        p, q = self.client.getBasePositionAndOrientation(self.body)
-        q = to_wxyz(q)
-        return np.array(p) - rotate(q, self._com), q
+    def pose(self, base: BaseState) -> tuple[np.ndarray, np.ndarray]:
+        """Pancake frame origin (underside centre, 3,) m and orientation (4,) wxyz, world frame, from
+        the pancake's ``base`` state (its centre of mass is the base's position)."""
+        q = np.array(base.quat)
+        return np.array(base.pos) - rotate(q, self._com), q
 
-    def com(self) -> np.ndarray:
-        """Centre of mass (3,) m, world frame."""
-        return np.array(self.client.getBasePositionAndOrientation(self.body)[0])
-
-    def velocity(self) -> tuple[np.ndarray, np.ndarray]:
-        """Linear (3,) m/s and angular (3,) rad/s velocity, world frame."""
-        v, w = self.client.getBaseVelocity(self.body)
-        return np.array(v), np.array(w)
-
-    def up(self) -> np.ndarray:
-        """The pancake's +z axis in the world (3,)."""
-        return rotate(self.pose()[1], (0.0, 0.0, 1.0))
+    @staticmethod
+    def up(base: BaseState) -> np.ndarray:
+        """The pancake's +z axis in the world (3,), from its ``base`` state."""
+        return rotate(base.quat, (0.0, 0.0, 1.0))
 
     def remove(self) -> None:
         """Take the pancake out of the world."""

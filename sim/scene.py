@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
@@ -63,6 +64,42 @@ _HOT_CALLS = (
     "multiplyTransforms",
     "invertTransform",
 )
+
+
+class BaseState(NamedTuple):
+    """A body's base as pybullet reports it, world frame, plain floats: ``pos`` (3,) m (the centre of
+    mass), ``xyzw`` (4,) pybullet's orientation, ``quat`` (4,) the same wxyz, ``lin`` (3,) m/s and
+    ``ang`` (3,) rad/s."""
+
+    pos: tuple[float, float, float]
+    xyzw: tuple[float, float, float, float]
+    quat: tuple[float, float, float, float]
+    lin: tuple[float, float, float]
+    ang: tuple[float, float, float]
+
+
+class BaseStates:
+    """Base states of a world's bodies, each queried from pybullet at most once between two
+    :meth:`clear` calls (the kitchen clears after every physics step; the controller, the grasp, the
+    sensors and the state then share one reading instead of querying a body several times a step)."""
+
+    def __init__(self, client: BulletClient):
+        self._client = client
+        self._read: dict[int, BaseState] = {}
+
+    def __getitem__(self, body: int) -> BaseState:
+        state = self._read.get(body)
+        if state is None:
+            c = self._client
+            pos, xyzw = c.getBasePositionAndOrientation(body)
+            lin, ang = c.getBaseVelocity(body)
+            state = BaseState(pos, xyzw, (xyzw[3], xyzw[0], xyzw[1], xyzw[2]), lin, ang)
+            self._read[body] = state
+        return state
+
+    def clear(self) -> None:
+        """Forget every reading (the world has moved)."""
+        self._read.clear()
 
 
 @dataclass(frozen=True)

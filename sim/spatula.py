@@ -20,6 +20,7 @@ import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
 from sim.config import SpatulaConfig
+from sim.scene import BaseState
 from sim.transforms import from_axis_angle, multiply, rotate, to_wxyz, to_xyzw
 
 HANDLE_LINK = 0
@@ -144,14 +145,15 @@ class Spatula:
         q = to_wxyz(s[5])
         return np.array(s[4]) + rotate(q, self._handle_offset), q
 
-    def blade_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """Blade frame origin (the hinge, 3,) m and orientation (4,) wxyz, world frame."""
-        p, q = self.client.getBasePositionAndOrientation(self.body)
-        q = to_wxyz(q)
-        return np.array(p) - rotate(q, self._blade_com), q
+    def blade_pose(self, base: BaseState) -> tuple[np.ndarray, np.ndarray]:
+        """Blade frame origin (the hinge, 3,) m and orientation (4,) wxyz, world frame, from the
+        spatula's ``base`` state (the blade is the base)."""
+        q = np.array(base.quat)
+        return np.array(base.pos) - rotate(q, self._blade_com), q
 
-    def blade_pitch(self) -> float:
-        """Angle (rad) of the blade's +x below the horizontal (positive: edge pointing down)."""
-        _, q = self.blade_pose()
+    def blade_pitch(self, base: BaseState) -> float:
+        """Angle (rad) of the blade's +x below the horizontal (positive: edge pointing down), from the
+        spatula's ``base`` state."""
+        _, q = self.blade_pose(base)
         x = rotate(q, (1.0, 0.0, 0.0))
         return float(-np.arcsin(np.clip(x[2], -1.0, 1.0)))
