@@ -3,9 +3,9 @@
 Per substep: non-pressure accelerations from the shared force pass; then iterate (S&P 2009, Alg. 1):
 predict positions with the current pressure acceleration, predict the density there, correct
 ``p += delta (rho* - rho0)``, recompute the pressure acceleration, until the mean compression is
-below the tolerance. The pressure starts from the previous substep's (a warm start, as in IISPH and
-DFSPH): S&P start from p = 0, which needs as many iterations as a column has particle layers just to
-rebuild the hydrostatic pressure. ``delta`` (S&P 2009, eq. 8) is precomputed for a particle with a
+below the tolerance. The pressure starts from a share of the previous substep's (a warm start, as
+in IISPH and DFSPH): S&P start from p = 0, which needs as many iterations as a column has particle
+layers just to rebuild the hydrostatic pressure. ``delta`` (S&P 2009, eq. 8) is precomputed for a particle with a
 filled neighbourhood on the emission lattice; here it is evaluated per particle (walls make the
 response of a particle to its own pressure much stiffer), floored by the prototype's, and
 under-relaxed by OMEGA. One kernel launch to prepare, one per iteration, one to finish.
@@ -39,6 +39,12 @@ def delta_sum(spacing: float, h: float) -> float:
 OMEGA = 0.15
 # Stop iterating once the mean error exceeds the best so far by this factor [1].
 DIVERGENCE_FACTOR = 1.2
+# Share of the previous substep's pressure each substep starts from [1]. The full value makes the
+# warm start an integrator: a density error the correction cannot remove (the walls over-support
+# a box's edges by a fraction of a per cent) then grows the pressure every substep without bound
+# (90 kPa in the edge of a 1 m dam break after 3 ms, the particle flung off). A share < 1 bounds it
+# at error * delta / (1 - share); the hydrostatic part is rebuilt in a few iterations.
+WARM_START = 0.5
 
 
 @ti.data_oriented
@@ -67,9 +73,17 @@ class PCISPHSolver(WCSPHSolver):
         self.tolerance = tolerance
         self.min_iter = min_iter
         self.max_iter = max_iter
+        self.last_dt = 0.0  # length of the previous substep [s] (0: none yet)
+
+    def warm_share(self, dt: float) -> float:
+        """Share of the previous substep's pressure to start from [1]: WARM_START, less after a
+        shorter substep, whose corrections (p ~ delta * error ~ error / dt^2) would overshoot a
+        longer one by (dt / dt_prev)^2 (a 10 us compile step before 1 ms steps flung a dam break)."""
+        ratio = min(1.0, self.last_dt / dt) if self.last_dt > 0 else 0.0
+        return WARM_START * ratio * ratio
 
     @ti.kernel
-    def _start(self, n: ti.i32, src: ti.i32, dt: ti.f32):
+    def _start(self, n: ti.i32, src: ti.i32, dt: ti.f32, warm: ti.f32):
         st = self.st
         ti.loop_config(serialize=st.serial)
         for i in range(n):
@@ -78,6 +92,7 @@ class PCISPHSolver(WCSPHSolver):
             st.xp[0, i], _ = stages.project(st, st.x[i] + dt * vi, vi)
             diag = ti.max(pcisph_diagonal(st, i), self.bulk_diagonal)
             st.pdelta[i] = OMEGA * st.rho0 * st.rho0 / (dt * dt * diag)
+            st.p[i] *= warm
         ti.loop_config(serialize=st.serial)
         for i in range(n):  # warm start: pressure of the previous substep (hydrostatic part persists)
             ap = pcisph_pressure_at(st, i, 0, 0.0, False)
@@ -138,7 +153,8 @@ class PCISPHSolver(WCSPHSolver):
         """
         self._prepare(n, nb, dt, tau, weight)
         src = self._viscous_sweeps(n, dt)
-        self._start(n, src, dt)
+        self._start(n, src, dt, self.warm_share(dt))
+        self.last_dt = dt
         par, it, best = 1, 0, float("inf")
         while True:
             err = self._iterate(n, par, dt)

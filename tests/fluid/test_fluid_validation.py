@@ -32,8 +32,8 @@ def _column(solver: SolverKind, r: float, width: float, height: float, **kw):
     return w, box_hi
 
 
-def _hydrostatic(solver: SolverKind, r: float, width: float, height: float, t_end: float, t_avg: float):
-    w, box_hi = _column(solver, r, width, height)
+def _hydrostatic(solver: SolverKind, r: float, width: float, height: float, t_end: float, t_avg: float, **kw):
+    w, box_hi = _column(solver, r, width, height, **kw)
     n0, m0 = w.num_particles, w.num_particles * w.particle_mass
     rho0 = w.rest_density
     steps, avg_from = round(t_end * 240), round((t_end - t_avg) * 240)
@@ -75,15 +75,30 @@ def test_hydrostatic_column_wcsph():
     assert res["outside"] == 0 and res["mass_change"] == 0.0 and res["n"][0] == res["n"][1]
 
 
-# The issue asks PCISPH for a bulk density error <= 0.1 %; measured -0.13 % (the under-relaxed
-# correction leaves the column slowly sloshing). Asserted is what it meets, so that a regression shows.
-PCISPH_BULK_TOLERANCE = 0.003
-
-
 def test_hydrostatic_column_pcisph_density():
-    res = _hydrostatic(SolverKind.PCISPH, 0.0025, 0.04, 0.08, t_end=0.35, t_avg=0.1)
-    assert abs(res["bulk_error"]) <= PCISPH_BULK_TOLERANCE, res
+    """The issue's 0.1 % bulk density error for PCISPH. The solve stops at a mean compression over
+    all particles, which the bulk exceeds: measured +0.11 % at the default tolerance (0.1 %), +0.03 %
+    at the 0.05 % used here."""
+    res = _hydrostatic(SolverKind.PCISPH, 0.0025, 0.04, 0.08, t_end=0.35, t_avg=0.1, pcisph_tolerance=0.0005)
+    assert abs(res["bulk_error"]) <= 0.001, res
     assert res["outside"] == 0 and res["mass_change"] == 0.0
+
+
+def test_pcisph_collapse_stays_below_the_free_fall_speed():
+    """Energy bound: a 4 cm column collapsing in a box is never faster than sqrt(2 g H), even after
+    a 10 us step (a short step's pressure, carried whole into 4 ms steps, flung particles at 1.4 m/s)."""
+    cfg = small_config(
+        preset=water(surface_tension=0.0),
+        solver=SolverKind.PCISPH,
+        domain_min=(-0.01, -0.01, -0.01),
+        domain_max=(0.09, 0.05, 0.09),
+    )
+    w = FluidWorld(cfg)
+    w.add_static_box_boundary((0.0, 0.0, 0.0), (0.08, 0.04, 0.08), inside=True, friction=0.0)
+    w.emit_box((0.0, 0.0, 0.0), (0.04, 0.04, 0.04))
+    w.step(1e-5, substeps=1)
+    speeds = [w.step(1 / 240).max_speed for _ in range(12)]
+    assert max(speeds) < np.sqrt(2 * G * 0.04), speeds
 
 
 def test_hydrostatic_column_dfsph():
