@@ -31,8 +31,11 @@ class WristController:
         self.gravity = gravity
         wp = 2.0 * math.pi * cfg.pos_frequency
         wr = 2.0 * math.pi * cfg.rot_frequency
-        self._kp, self._kd, self._ki = wp * wp, 2.0 * cfg.pos_damping * wp, wp * wp / cfg.pos_integral_time
-        self._rkp, self._rkd, self._rki = wr * wr, 2.0 * cfg.rot_damping * wr, wr * wr / cfg.rot_integral_time
+        self._gains_p = (wp * wp, 2.0 * cfg.pos_damping * wp, wp * wp / cfg.pos_integral_time)
+        self._gains_r = (wr * wr, 2.0 * cfg.rot_damping * wr, wr * wr / cfg.rot_integral_time)
+        # Integral bounds (m s, rad s): the integral term's force / torque at its configured limit.
+        self._lim_p = cfg.integral_force_limit / (mass * self._gains_p[2])
+        self._lim_r = cfg.integral_torque_limit / (inertia * self._gains_r[2])
         self.reset()
 
     def reset(self) -> None:
@@ -58,33 +61,41 @@ class WristController:
         ``target_*``: the reference pose and its velocity; ``dt``: the step (s).
         """
         cfg = self.cfg
-        m, inertia = self.mass, self.inertia
-        # Plain float arithmetic (this runs every physics step; numpy on 3-vectors is slow).
-        e = [float(target_pos[i] - pos[i]) for i in range(3)]
-        lim_p = cfg.integral_force_limit / (m * self._ki)
-        ip = self._int_p
-        for i in range(3):
-            ip[i] = min(lim_p, max(-lim_p, ip[i] + e[i] * dt))
-        f = [
-            m * (self._kp * e[i] + self._kd * float(target_vel[i] - lin_vel[i]) + self._ki * ip[i])
-            for i in range(3)
-        ]
+        m = self.mass
+        e = [target_pos[i] - pos[i] for i in range(3)]
+        f = _pid(e, target_vel, lin_vel, self._int_p, self._gains_p, m, self._lim_p, dt)
         if cfg.gravity_compensation:
             f[2] += m * self.gravity
-        n = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
-        if n > cfg.max_force:
-            f = [v * cfg.max_force / n for v in f]
         er = to_rotvec(multiply(target_quat, conjugate(quat))).tolist()
-        lim_r = cfg.integral_torque_limit / (inertia * self._rki)
-        ir = self._int_r
-        for i in range(3):
-            ir[i] = min(lim_r, max(-lim_r, ir[i] + er[i] * dt))
-        tq = [
-            inertia
-            * (self._rkp * er[i] + self._rkd * float(target_ang_vel[i] - ang_vel[i]) + self._rki * ir[i])
-            for i in range(3)
-        ]
-        n = math.sqrt(tq[0] * tq[0] + tq[1] * tq[1] + tq[2] * tq[2])
-        if n > cfg.max_torque:
-            tq = [v * cfg.max_torque / n for v in tq]
-        return (f[0], f[1], f[2]), (tq[0], tq[1], tq[2])
+        tq = _pid(er, target_ang_vel, ang_vel, self._int_r, self._gains_r, self.inertia, self._lim_r, dt)
+        return _clip_norm(f, cfg.max_force), _clip_norm(tq, cfg.max_torque)
+
+
+def _pid(
+    error: list[float],
+    target_rate: Sequence[float],
+    rate: Sequence[float],
+    integral: list[float],
+    gains: tuple[float, float, float],
+    scale: float,
+    integral_limit: float,
+    dt: float,
+) -> list[float]:
+    """``scale * (kp e + kd (target_rate - rate) + ki integral(e))`` per axis of 3, on plain floats
+    (this runs every physics step; numpy on 3-vectors is slow); ``integral`` is advanced by
+    ``e dt`` in place and held within +-``integral_limit``."""
+    kp, kd, ki = gains
+    out = []
+    for i in range(3):
+        ei = error[i]
+        integral[i] = min(integral_limit, max(-integral_limit, integral[i] + ei * dt))
+        out.append(scale * (kp * ei + kd * (target_rate[i] - rate[i]) + ki * integral[i]))
+    return out
+
+
+def _clip_norm(v: list[float], limit: float) -> tuple[float, float, float]:
+    """``v`` (3,) scaled down to length ``limit`` when longer."""
+    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    if n > limit:
+        return (v[0] * limit / n, v[1] * limit / n, v[2] * limit / n)
+    return (v[0], v[1], v[2])
