@@ -19,6 +19,10 @@ from sim.transforms import to_xyzw
 
 N_JOINTS = 12
 FINGER_JOINT_IDS = ((0, 1, 2), (3, 4, 5), (6, 7, 8), (9, 10, 11))  # index, middle, ring, thumb
+FINGER_OF_JOINT = np.array(
+    [next(f for f, ids in enumerate(FINGER_JOINT_IDS) if j in ids) for j in range(N_JOINTS)]
+)
+"""The finger (index into FINGER_JOINT_IDS) each joint 0..11 belongs to."""
 
 
 class Hand:
@@ -68,12 +72,10 @@ class Hand:
 
     def set_fingers(self, values: Sequence[float]) -> None:
         """Drive the fingers to closure ``values`` (4,) in [0, 1]: index, middle, ring, thumb."""
-        values = np.clip(np.asarray(values, dtype=np.float64), 0.0, 1.0)
-        targets = np.empty(N_JOINTS)
-        for f, ids in enumerate(FINGER_JOINT_IDS):
-            targets[list(ids)] = values[f] * self._close[list(ids)]
-        targets = np.minimum(targets, self._cap)
-        if np.array_equal(targets, self._targets) and hasattr(self, "_driven"):
+        # Called every command: one gather and two whole-array operations, no per-finger indexing.
+        values = np.asarray(values, dtype=np.float64).clip(0.0, 1.0)
+        targets = np.minimum(values[FINGER_OF_JOINT] * self._close, self._cap)
+        if (targets == self._targets).all() and hasattr(self, "_driven"):
             return
         self._targets = targets
         self._driven = True
@@ -95,7 +97,7 @@ class Hand:
     def finger_closure(self) -> np.ndarray:
         """Measured closure (4,) in [0, 1] per finger (mean over its joints of angle / closed angle)."""
         q = [s[0] for s in self.client.getJointStates(self.body, self.joint_ids)]
-        c = self._close
+        c = self._close.tolist()  # plain floats: the same quotients, faster than numpy scalars
         out = [sum(q[j] / c[j] for j in ids) / len(ids) for ids in FINGER_JOINT_IDS]
         return np.array([min(1.0, max(0.0, v)) for v in out])
 

@@ -183,9 +183,10 @@ def validate_command(
         raise ValueError(f"command position must be 3 numbers (m), got {cmd.position!r}")
     if quat.shape != (4,):
         raise ValueError(f"command quat must be 4 numbers (w, x, y, z), got {cmd.quat!r}")
-    if not np.all(np.isfinite(pos)):
+    # (math.isfinite on plain floats: np.isfinite costs more than the rest of the check on 3 numbers.)
+    if not all(map(math.isfinite, pos.tolist())):
         raise ValueError(f"command position {pos.tolist()} is not finite; send a finite target in m")
-    if not np.all(np.isfinite(quat)):
+    if not all(map(math.isfinite, quat.tolist())):
         raise ValueError(f"command quat {quat.tolist()} is not finite")
     if float(np.linalg.norm(quat)) < 1e-6:
         raise ValueError(f"command quat {quat.tolist()} has zero length; send a unit quaternion (w, x, y, z)")
@@ -199,7 +200,7 @@ def validate_command(
     fingers = None
     if cmd.fingers is not None:
         fingers = np.asarray(cmd.fingers, dtype=np.float64)
-        if fingers.shape != (4,) or not np.all(np.isfinite(fingers)):
+        if fingers.shape != (4,) or not all(map(math.isfinite, fingers.tolist())):
             raise ValueError(f"command fingers must be 4 finite numbers in [0, 1], got {cmd.fingers!r}")
     values = [grip] + ([] if fingers is None else fingers.tolist())
     if any(v < 0.0 or v > 1.0 for v in values):
@@ -234,6 +235,7 @@ class Kitchen:
         self.client = make_client(cfg.solver)
         c = self.client
         self._bases = BaseStates(c)
+        self._workspace = (np.array(cfg.scene.workspace_lo), np.array(cfg.scene.workspace_hi))
         self.scene = build_static_scene(c, cfg.scene)
         c.changeDynamics(self.scene.griddle, -1, collisionMargin=COLLISION_MARGIN)
         hand_start = np.array(cfg.hand_start) + rng.uniform(-jitter, jitter, 3) * np.array([1, 1, 0.5])
@@ -356,9 +358,8 @@ class Kitchen:
         cfg = self.config
         pos, quat, grip, fingers = validate_command(command, cfg.grip_policy)
         events: list[Event] = []
-        lo, hi = np.array(cfg.scene.workspace_lo), np.array(cfg.scene.workspace_hi)
-        clamped = np.clip(pos, lo, hi)
-        is_clamped = bool(np.any(clamped != pos))
+        clamped = pos.clip(*self._workspace)
+        is_clamped = bool((clamped != pos).any())
         if is_clamped and not self._target.clamped:
             events.append(
                 self.detector.event(
@@ -553,8 +554,8 @@ class Kitchen:
             if not all(map(math.isfinite, (*p, *q, *v, *w))):
                 return f"{name} state is not finite"
             if (
-                math.sqrt(sum(x * x for x in p)) > MAX_DISTANCE
-                or math.sqrt(sum(x * x for x in v)) > MAX_SPEED
+                math.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]) > MAX_DISTANCE
+                or math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) > MAX_SPEED
             ):
                 return f"{name} left the kitchen (|p| {math.dist(p, (0, 0, 0)):.3g} m, |v| {math.hypot(*v):.3g} m/s)"
         return ""

@@ -155,5 +155,6 @@ class Spatula:
         """Angle (rad) of the blade's +x below the horizontal (positive: edge pointing down), from the
         spatula's ``base`` state."""
         _, q = self.blade_pose(base)
-        x = rotate(q, (1.0, 0.0, 0.0))
-        return float(-np.arcsin(np.clip(x[2], -1.0, 1.0)))
+        s = float(rotate(q, (1.0, 0.0, 0.0))[2])
+        s = -1.0 if s < -1.0 else 1.0 if s > 1.0 else s  # np.clip's result (a NaN stays NaN), cheaper
+        return float(-np.arcsin(s))
