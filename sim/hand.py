@@ -98,7 +98,7 @@ class Hand:
         """Measured closure (4,) in [0, 1] per finger (mean over its joints of angle / closed angle)."""
         q = [s[0] for s in self.client.getJointStates(self.body, self.joint_ids)]
         c = self._close.tolist()  # plain floats: the same quotients, faster than numpy scalars
-        out = [sum(q[j] / c[j] for j in ids) / len(ids) for ids in FINGER_JOINT_IDS]
+        out = [sum([q[j] / c[j] for j in ids]) / len(ids) for ids in FINGER_JOINT_IDS]
         return np.array([min(1.0, max(0.0, v)) for v in out])
 
     def cap_fingers(self, angles: np.ndarray | None) -> None:

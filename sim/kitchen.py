@@ -377,10 +377,11 @@ class Kitchen:
         v_ff = (delta / span).tolist()
         w_ff = (to_rotvec(multiply(quat, conjugate(prev.quat))) / span).tolist()
         arc = Slerp(prev.quat, quat)
+        start, delta = prev.pos.tolist(), delta.tolist()  # floats: numpy on 3-vectors costs more
         self.hand.set_fingers(finger_values)
         for i in range(n):
             s = (i + 1) / n
-            ref_p = (prev.pos + s * delta).tolist()
+            ref_p = [p + s * d for p, d in zip(start, delta, strict=True)]
             events.extend(self._physics_step(ref_p, arc(s), v_ff, w_ff, grip))
         # Checked once per command: a blow-up cannot raise a debounced event within one command.
         reason = self._blow_up()
