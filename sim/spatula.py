@@ -151,10 +151,10 @@ class Spatula:
         q = np.array(base.quat)
         return np.array(base.pos) - rotate(q, self._blade_com), q
 
-    def blade_pitch(self, base: BaseState) -> float:
+    @staticmethod
+    def blade_pitch(base: BaseState) -> float:
         """Angle (rad) of the blade's +x below the horizontal (positive: edge pointing down), from the
-        spatula's ``base`` state."""
-        _, q = self.blade_pose(base)
-        s = float(rotate(q, (1.0, 0.0, 0.0))[2])
+        spatula's ``base`` state (the blade is the base, so its orientation is the blade's)."""
+        s = float(rotate(base.quat, (1.0, 0.0, 0.0))[2])
         s = -1.0 if s < -1.0 else 1.0 if s > 1.0 else s  # np.clip's result (a NaN stays NaN), cheaper
         return float(-np.arcsin(s))
