@@ -115,4 +115,4 @@ class Hand:
         """Apply ``force`` (N) at ``position`` (the palm centre, m) and ``torque`` (N m), world frame, this step."""
         c = self.client
         c.applyExternalForce(self.body, -1, force, position, pybullet.WORLD_FRAME)
-        c.applyExternalTorque(self.body, -1, tuple(torque), pybullet.WORLD_FRAME)
+        c.applyExternalTorque(self.body, -1, torque, pybullet.WORLD_FRAME)
