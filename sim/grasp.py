@@ -56,7 +56,7 @@ class GraspChange:
 
 class GraspAssist:
     """The assisted-grasp state machine for one hand and a set of graspable objects; ``bases`` is the
-    world's per-step cache of base states (the kitchen clears it after every physics step)."""
+    world's cache of base states (the kitchen clears it whenever the world may have moved)."""
 
     def __init__(
         self,

@@ -357,6 +357,7 @@ class Kitchen:
             raise RuntimeError("the episode is over (done); call reset(seed) to start another")
         cfg = self.config
         pos, quat, grip, fingers = validate_command(command, cfg.grip_policy)
+        self._bases.clear()  # the caller may have moved a body since the last step
         events: list[Event] = []
         clamped = pos.clip(*self._workspace)
         is_clamped = bool((clamped != pos).any())
@@ -678,6 +679,7 @@ class Kitchen:
             raise RuntimeError("call Kitchen.reset(seed) first")
         events: list[Event] = []
         if not self._episode.done:
+            self._bases.clear()  # the caller may have moved a body since the last step
             change = self.grasp.release()
             if change is not None:
                 events.extend(self._grasp_event(change))

@@ -80,8 +80,9 @@ class BaseState(NamedTuple):
 
 class BaseStates:
     """Base states of a world's bodies, each queried from pybullet at most once between two
-    :meth:`clear` calls (the kitchen clears after every physics step; the controller, the grasp, the
-    sensors and the state then share one reading instead of querying a body several times a step)."""
+    :meth:`clear` calls. The kitchen clears after every physics step and when a ``step`` or ``end``
+    call begins (a caller may have moved a body in between); the controller, the grasp, the sensors
+    and the state then share one reading instead of querying a body several times a step."""
 
     def __init__(self, client: BulletClient):
         self._client = client
