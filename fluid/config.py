@@ -61,7 +61,7 @@ class FluidConfig:
     dfsph_divergence_tolerance: float = 0.001  # DFSPH: mean relative density change per substep [1]
     dfsph_min_iterations: int = 0  # per solve, after the warm start (which may already meet the tolerance)
     dfsph_max_iterations: int = 100  # per solve [1]
-    # DFSPH: largest approach speed one substep's correction may undo [m/s]. A particle squeezed more
+    # DFSPH: largest approach speed one solve's correction may undo [m/s]. A particle squeezed more
     # than its neighbours is kicked at ~error * h / dt, and a faster flow takes a shorter CFL step, so
     # the kick grows as the step shrinks (a jet poured from 35 cm ran away to 40 km/s in a few
     # substeps unbounded). Bounded, a large compression is undone over a few substeps.

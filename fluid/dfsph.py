@@ -183,9 +183,11 @@ def _residual(st: ti.template(), i: ti.i32, dt: ti.f32, density: ti.template()) 
         e = ti.max(st.rho[i] + dt * rate - st.rho0, 0.0)  # predicted compression at the end [kg/m^3]
     elif st.div_on[i] != 0:
         e = ti.max(rate, 0.0) * dt  # compression the divergence would cause [kg/m^3]
-    # Correct at most what the largest correction speed undoes in one substep; the rest later.
-    e_fix = ti.min(e, st.rho0 * st.max_correction_speed * dt / st.h)
-    st.kap[i] = e_fix * st.alpha[i] / (dt * dt)
+    # Correct at most what the largest correction speed undoes in one solve, its iterations summed
+    # (bounded per iteration, the iterations of a 10 us step against the walls' small static error
+    # near a box's faces flung a resting cube at 20 m/s); the rest later.
+    cap = st.rho0 * st.max_correction_speed * dt / st.h * st.alpha[i] / (dt * dt)
+    st.kap[i] = ti.min(e * st.alpha[i] / (dt * dt), ti.max(cap - st.ksum[i], 0.0))
     return e / st.rho0
 
 

@@ -9,7 +9,7 @@ import pytest
 from fluid_helpers import small_config, water
 
 import fluid
-from fluid import FluidWorld, SolverKind, presets
+from fluid import FluidConfig, FluidWorld, SolverKind, presets
 from fluid.validation import principal_axes_ratio
 
 G = 9.81
@@ -99,6 +99,28 @@ def test_pcisph_collapse_stays_below_the_free_fall_speed():
     w.step(1e-5, substeps=1)
     speeds = [w.step(1 / 240).max_speed for _ in range(12)]
     assert max(speeds) < np.sqrt(2 * G * 0.04), speeds
+
+
+def test_dfsph_resting_cube_at_a_tight_tolerance_stays_below_the_free_fall_speed():
+    """Energy bound sqrt(2 g H) for a 1 m cube released in a box corner (2k particles), solved to
+    0.01 %, after a 10 us step: a solve undoes a density error within its step, at ~error * h / dt;
+    bounded per iteration, not per solve, the short step flung the cube's faces at 20 m/s."""
+    cfg = FluidConfig(
+        preset=water(surface_tension=0.0, viscosity=0.5),
+        particle_radius=1 / 26,
+        solver=SolverKind.DFSPH,
+        dfsph_tolerance=1e-4,
+        dfsph_divergence_tolerance=1e-4,
+        domain_min=(-0.05, -0.05, -0.05),
+        domain_max=(2.05, 2.05, 1.55),
+        capacity=2500,
+        boundary_capacity=16,
+    )
+    w = FluidWorld(cfg)
+    w.add_static_box_boundary((0.0, 0.0, 0.0), (2.0, 2.0, 1.5), inside=True, friction=0.0)
+    w.emit_box((0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
+    w.step(1e-5, substeps=1)  # as a benchmark compiles outside its timing
+    assert w.step(1 / 120).max_speed < np.sqrt(2 * G * 1.0)
 
 
 def test_hydrostatic_column_dfsph():
