@@ -18,7 +18,7 @@ import math
 from collections.abc import Sequence
 
 from sim.config import ControllerConfig
-from sim.transforms import conjugate, multiply, to_rotvec
+from sim.transforms import rotvec_between
 
 
 class WristController:
@@ -66,7 +66,7 @@ class WristController:
         f = _pid(e, target_vel, lin_vel, self._int_p, self._gains_p, m, self._lim_p, dt)
         if cfg.gravity_compensation:
             f[2] += m * self.gravity
-        er = to_rotvec(multiply(target_quat, conjugate(quat))).tolist()
+        er = rotvec_between(target_quat, quat)
         tq = _pid(er, target_ang_vel, ang_vel, self._int_r, self._gains_r, self.inertia, self._lim_r, dt)
         return _clip_norm(f, cfg.max_force), _clip_norm(tq, cfg.max_torque)
 

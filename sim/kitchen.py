@@ -43,11 +43,10 @@ from sim.transforms import (
     Slerp,
     conjugate,
     from_axis_angle,
-    multiply,
     norm,
     normalize,
     rotate,
-    to_rotvec,
+    rotvec_between,
 )
 
 MAX_SPEED = 50.0
@@ -376,7 +375,7 @@ class Kitchen:
         span = n * PHYSICS_DT
         delta = clamped - prev.pos
         v_ff = (delta / span).tolist()
-        w_ff = (to_rotvec(multiply(quat, conjugate(prev.quat))) / span).tolist()
+        w_ff = [w / span for w in rotvec_between(quat, prev.quat)]
         arc = Slerp(prev.quat, quat)
         start, delta = prev.pos.tolist(), delta.tolist()  # floats: numpy on 3-vectors costs more
         self.hand.set_fingers(finger_values)

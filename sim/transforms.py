@@ -40,18 +40,21 @@ def _plain(q: Sequence[float]) -> Sequence[float]:
     return q.tolist() if isinstance(q, np.ndarray) and q.dtype == np.float64 else q
 
 
+def _product(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, float]:
+    """Hamilton product ``a * b`` of two wxyz quaternions given as plain numbers."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
+
+
 def multiply(a: Sequence[float], b: Sequence[float]) -> np.ndarray:
     """Hamilton product ``a * b`` (apply b, then a) of wxyz quaternions."""
-    aw, ax, ay, az = _plain(a)
-    bw, bx, by, bz = _plain(b)
-    return np.array(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ]
-    )
+    return np.array(_product(_plain(a), _plain(b)))
 
 
 def conjugate(q: Sequence[float]) -> np.ndarray:
@@ -76,17 +79,27 @@ def norm(v: np.ndarray) -> float:
     return math.sqrt(v.dot(v))
 
 
-def to_rotvec(q: Sequence[float]) -> np.ndarray:
-    """Rotation vector (axis * angle, rad, angle in [0, pi]) of a unit quaternion."""
-    w, x, y, z = float(q[0]), float(q[1]), float(q[2]), float(q[3])
+def _rotvec(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """Rotation vector (rad, angle in [0, pi]) of the unit quaternion (w, x, y, z), plain floats."""
     if w < 0:
         w, x, y, z = -w, -x, -y, -z
-    v = np.array((x, y, z))
-    s = norm(v)
+    s = norm(np.array((x, y, z)))
     if s < 1e-12:
-        return 2.0 * v
-    angle = 2.0 * math.atan2(s, w)
-    return v * (angle / s)
+        return (2.0 * x, 2.0 * y, 2.0 * z)
+    k = 2.0 * math.atan2(s, w) / s
+    return (x * k, y * k, z * k)
+
+
+def to_rotvec(q: Sequence[float]) -> np.ndarray:
+    """Rotation vector (axis * angle, rad, angle in [0, pi]) of a unit quaternion."""
+    return np.array(_rotvec(float(q[0]), float(q[1]), float(q[2]), float(q[3])))
+
+
+def rotvec_between(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float]:
+    """Rotation vector (3,) rad, world frame, that turns orientation ``b`` into ``a`` (of
+    ``a * conjugate(b)``), as plain floats: the wrist controller's orientation error every step."""
+    bw, bx, by, bz = _plain(b)
+    return _rotvec(*_product(_plain(a), (float(bw), -float(bx), -float(by), -float(bz))))
 
 
 def rotate(q: Sequence[float], v: Sequence[float]) -> np.ndarray:

@@ -9,7 +9,7 @@ import numpy as np
 
 from sim.kitchen import Command
 from sim.scene import BaseStates
-from sim.transforms import Slerp, multiply, norm, slerp, to_rotvec
+from sim.transforms import Slerp, conjugate, multiply, norm, rotvec_between, slerp, to_rotvec
 
 
 def _unit(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -54,6 +54,8 @@ def test_rotvec_slerp_and_product_match_their_numpy_formulas():
         r = multiply(a, b)
         assert np.array_equal(r, multiply(a.tolist(), tuple(b)))
         assert np.array_equal(to_rotvec(r), _rotvec_numpy(r))
+        error = rotvec_between(a, tuple(b))  # the controller's orientation error
+        assert np.array_equal(np.array(error), _rotvec_numpy(multiply(a, conjugate(b))))
     tiny = np.array([-1.0, 1e-14, -2e-14, 0.0])  # the small-angle branch, from the far hemisphere
     assert np.array_equal(to_rotvec(tiny), _rotvec_numpy(tiny))
 
