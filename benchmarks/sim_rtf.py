@@ -1,4 +1,4 @@
-"""Real-time factor of the kitchen (simulated seconds per wall second).
+"""Real-time factor of the kitchen (simulated seconds per second of wall-clock or CPU time).
 
 Flip only (no fluid): five scripted flips over the outcome map's range, the full Kitchen.step path
 (controller, grasp, events, state). Pour: one scripted pour (take the cup, carry, tilt, set upright,
@@ -12,13 +12,13 @@ fluid threads (one by default: a game server runs one session per core).
     python benchmarks/sim_rtf.py --pour --sessions 2      # two pours at once, as two game sessions
     python benchmarks/sim_rtf.py --pour --baseline DIR    # also the same pour on an older tree (before/after)
 
-A baseline tree is a copy of the package's sources, e.g. ``git archive <commit> fluid sim | tar -x -C DIR``.
-With a baseline, the flips run in two processes, one after the other, ``--repeat`` times each in
-turn (the machine is shared: CPU time is the number to compare, the best of the repeats the one
-least disturbed). Reported per pour: wall and CPU real-time factors, the setup time (kitchen creation and a first
+A baseline tree is a copy of the package's sources, e.g. ``git archive <commit> fluid sim | tar -x -C DIR``
+(the flip needs only ``sim``). With a baseline the flips run in two processes per round, the
+baseline's and this tree's in turn, for ``--repeat`` rounds, and the best run of each by CPU time is
+compared (the machine is shared: CPU time is the steadier number, the best run the least disturbed).
+Reported per pour: wall and CPU real-time factors, the setup time (kitchen creation and a first
 reset; this tree compiles the fluid's kernels there, older ones in the pour's first step), and the
-machine's load average (the machine is shared: rerun before
-trusting a ratio). Not a test.
+machine's load average (the machine is shared: rerun before trusting a ratio). Not a test.
 """
 
 from __future__ import annotations
@@ -81,7 +81,7 @@ def flip_rtf(baseline: str | None, repeat: int) -> None:
             if "error" not in r:
                 runs[name].append(r)
     if runs["before"] and runs["after"]:
-        b, a = (max(runs[k], key=lambda r: r["sim"] / r["cpu"]) for k in ("before", "after"))
+        b, a = (max(runs[k], key=lambda r: r["sim"] / r["cpu"]) for k in ("before", "after"))  # best by CPU
         print(
             f"best of {repeat}: before {b['sim'] / b['cpu']:.1f}, after {a['sim'] / a['cpu']:.1f} (cpu); "
             f"ratio after/before x{(a['sim'] / a['cpu']) / (b['sim'] / b['cpu']):.2f} (cpu), "
