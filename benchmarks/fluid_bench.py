@@ -2,6 +2,7 @@
 
     python benchmarks/fluid_bench.py               # 2k, 10k, 50k particles, all solvers, and the pour
     python benchmarks/fluid_bench.py --sizes 2000 10000 --threads 2
+    python benchmarks/fluid_bench.py --sizes 10000 --tolerances 0.001 0.0003 --no-pour
 
 Dam break: a 1 m water cube in the corner of a 4 x 3 x 1.5 m box, no surface tension. Each run is a
 fresh process (Taichi initialises once per process; SPlisHSPlasH keeps global state), timed over
@@ -12,6 +13,10 @@ Akinci 2012 particles sampled from a box mesh written here (absolute paths).
 
 Reported: wall seconds per simulated second, particle-steps per second (particles x substeps / wall
 second), max density error (max over particles of rho/rho0 - 1, at five sample times), threads.
+The iterative solvers (PCISPH, DFSPH, both codes) run at each ``--tolerances`` value (mean relative
+density error a solve leaves: ours ``*_tolerance``, SPlisHSPlasH ``maxError`` in per cent), and the
+ratio is given at equal accuracy: the fastest run of each code whose max density error is within a
+bar (1, 2, 3 %), so a fast but compressed run never counts against an accurate one.
 Timings on a shared machine are noisy: rerun before trusting a ratio. Not a test.
 """
 
@@ -33,6 +38,7 @@ CUBE = 1.0  # [m]
 RHO0 = 1000.0
 VISCOSITY = 0.5  # ours: mu of eq. (6) [Pa s]; SPlisHSPlasH: its standard viscosity 0.01
 SPLASH_METHODS = {"WCSPH": 0, "PCISPH": 1, "DFSPH": 4}
+EQUAL_ACCURACY_BARS = (0.01, 0.02, 0.03)  # max density errors the ratio is given at [1]
 
 
 def radius_for(n: int) -> float:
@@ -46,7 +52,7 @@ def sim_window(n: int) -> float:
 
 
 # ---------------------------------------------------------------- workers (one process each)
-def worker_ours(solver: str, n: int, t_end: float) -> dict:
+def worker_ours(solver: str, n: int, t_end: float, tol: float) -> dict:
     import fluid
     from fluid import FluidConfig, FluidWorld, SolverKind, presets
 
@@ -65,9 +71,9 @@ def worker_ours(solver: str, n: int, t_end: float) -> dict:
         domain_max=(BOX[0] + 0.05, BOX[1] + 0.05, BOX[2] + 0.05),
         capacity=int(n * 1.2) + 100,
         boundary_capacity=16,
-        pcisph_tolerance=0.001,
-        dfsph_tolerance=0.001,  # 0.1 %, as SPlisHSPlasH's maxError below
-        dfsph_divergence_tolerance=0.001,
+        pcisph_tolerance=tol,
+        dfsph_tolerance=tol,  # as SPlisHSPlasH's maxError (there in per cent)
+        dfsph_divergence_tolerance=tol,
         max_dt=0.005 if solver == "dfsph" else 1 / 240,  # SPlisHSPlasH's cflMaxTimeStepSize
     )
     w = FluidWorld(cfg)
@@ -105,14 +111,14 @@ def _unit_box_obj(path: str) -> None:
             f.write(f"f {a} {b} {c}\nf {a} {c} {d}\n")
 
 
-def worker_splash(method: str, n: int, t_end: float) -> dict:
+def worker_splash(method: str, n: int, t_end: float, tol: float) -> dict:
     import pysplishsplash as sph
 
     r = radius_for(n)
     tmp = tempfile.mkdtemp(prefix="splash_bench_")
     box_obj = os.path.join(tmp, "UnitBox.obj")
     _unit_box_obj(box_obj)
-    solver_block = {"maxIterations": 100, "maxError": 0.1, "stiffness": 50000, "exponent": 7}
+    solver_block = {"maxIterations": 100, "maxError": 100 * tol, "stiffness": 50000, "exponent": 7}
     scene = {
         "Configuration": {
             "particleRadius": r,
@@ -279,10 +285,55 @@ def _row(name: str, res: dict) -> str:
     )
 
 
+def _runs_of(code: str, n: int, t_end: float, tolerances: list[float], threads: int, preload: str | None):
+    """(row name, worker result) of one code's solvers; the iterative ones at every tolerance."""
+    solvers = ("wcsph", "pcisph", "dfsph") if code == "ours" else tuple(SPLASH_METHODS)
+    for solver in solvers:
+        iterative = solver.lower() != "wcsph"
+        for tol in tolerances if iterative else tolerances[:1]:
+            label = "ours" if code == "ours" else "SPlisHSPlasH"
+            name = f"{label} {solver.upper()}" + (f" {100 * tol:g} %" if iterative else "")
+            yield name, _run([code, solver, str(n), str(t_end), str(tol)], threads, preload)
+
+
+def _size_runs(n: int, t_end: float, tolerances: list[float], threads: int, preload: str | None) -> dict:
+    """Every run at one size: ours always, SPlisHSPlasH when its library can be preloaded."""
+    results = dict(_runs_of("ours", n, t_end, tolerances, threads, None))
+    if preload is not None:
+        results.update(_runs_of("splash", n, t_end, tolerances, threads, preload))
+    return results
+
+
+def _equal_accuracy(results: dict, n: int, t_end: float) -> list[str]:
+    """Ratio lines ours / SPlisHSPlasH of the fastest runs within each max-density-error bar."""
+    lines = []
+    for bar in EQUAL_ACCURACY_BARS:
+        best = {}
+        for code in ("ours", "SPlisH"):
+            fits = {
+                k: v["wall"] / v["sim"]
+                for k, v in results.items()
+                if k.startswith(code) and "error" not in v and v["max_err"] <= bar
+            }
+            best[code] = min(fits.items(), key=lambda kv: kv[1]) if fits else None
+        o, t = best["ours"], best["SPlisH"]
+        head = f"| n~{n}, max density error <= {100 * bar:g} %:"
+        if o and t:
+            lines.append(f"{head} {o[0]} / {t[0]} = {o[1] / t[1]:.2f} (wall s per simulated s, {t_end} s) |")
+        else:
+            missing = " and ".join(c for c, b in (("ours", o), ("SPlisHSPlasH", t)) if b is None)
+            lines.append(f"{head} no run of {missing} within the bar |")
+    return lines
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", type=int, nargs="+", default=[2000, 10000, 50000])
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument(
+        "--tolerances", type=float, nargs="+", default=[0.001, 0.0003, 0.0001],
+        help="mean relative density errors the iterative solvers (both codes) run at",
+    )  # fmt: skip
     ap.add_argument("--no-pour", action="store_true")
     ap.add_argument("--no-splash", action="store_true")
     ap.add_argument("--pour-radius", type=float, default=0.002, help="batter particle radius [m]")
@@ -292,9 +343,9 @@ def main() -> None:
     if a.worker:
         kind, *rest = a.worker
         if kind == "ours":
-            res = worker_ours(rest[0], int(rest[1]), float(rest[2]))
+            res = worker_ours(rest[0], int(rest[1]), float(rest[2]), float(rest[3]))
         elif kind == "splash":
-            res = worker_splash(rest[0], int(rest[1]), float(rest[2]))
+            res = worker_splash(rest[0], int(rest[1]), float(rest[2]), float(rest[3]))
         else:
             res = worker_pour(rest[0], float(rest[1]), float(rest[2]))
         print(json.dumps(res))
@@ -310,26 +361,13 @@ def main() -> None:
     )
     for n in a.sizes:
         t_end = sim_window(n)
-        results = {}
-        for solver in ("wcsph", "pcisph", "dfsph"):
-            results[f"ours {solver.upper()}"] = _run(["ours", solver, str(n), str(t_end)], a.threads)
-        if not a.no_splash:
-            if preload is None:
-                print("| SPlisHSPlasH           | skipped: libGLdispatch.so.0 not found by ldconfig")
-            else:
-                for m in SPLASH_METHODS:
-                    results[f"SPlisHSPlasH {m}"] = _run(["splash", m, str(n), str(t_end)], a.threads, preload)
+        results = _size_runs(n, t_end, a.tolerances, a.threads, None if a.no_splash else preload)
         for name, res in results.items():
             print(_row(name, res))
-        ok = {k: v for k, v in results.items() if "error" not in v}
-        ours = {k: v["wall"] / v["sim"] for k, v in ok.items() if k.startswith("ours")}
-        theirs = {k: v["wall"] / v["sim"] for k, v in ok.items() if k.startswith("SPlisH")}
-        if ours and theirs:
-            bo, bt = min(ours, key=ours.get), min(theirs, key=theirs.get)
-            print(
-                f"| ratio n~{n}: best ours ({bo}) / best theirs ({bt}) = {ours[bo] / theirs[bt]:.2f} "
-                f"(wall s per simulated s, {t_end} s window) |"
-            )
+        if not a.no_splash and preload is None:
+            print("| SPlisHSPlasH           | skipped: libGLdispatch.so.0 not found by ldconfig")
+        for line in _equal_accuracy(results, n, t_end):
+            print(line)
     if a.no_pour:
         return
     print()
