@@ -14,7 +14,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -30,6 +30,9 @@ class KeyPose:
     """The hand's target at time ``t`` (s): palm ``position`` (3,) m, ``quat`` (4,) wxyz, ``grip``.
 
     ``ease`` shapes the segment that ends here: minimum jerk (True) or constant speed (False).
+    ``pivot`` (3,) m, world frame: the segment that ends here turns the hand rigidly about this point
+    (a held object's point there stays put, as in a wrist roll) while the point itself moves on a
+    straight line to where this key puts it, instead of moving the palm along a straight line.
     """
 
     t: float
@@ -37,6 +40,27 @@ class KeyPose:
     quat: Sequence[float]
     grip: float = 0.0
     ease: bool = True
+    pivot: Sequence[float] | None = None
+
+
+def pose_between(a: KeyPose, b: KeyPose, s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The pose (position (3,) m, quat (4,) wxyz) a fraction ``s`` of the way from ``a`` to ``b``:
+    orientation by slerp; position on a straight line, or turned about ``b.pivot`` (which travels
+    its own straight line) when set. ``s`` > 1 extrapolates (an overshoot)."""
+    quat = slerp(a.quat, b.quat, s)
+    if b.pivot is None:
+        return np.asarray(a.position) + s * (np.asarray(b.position) - np.asarray(a.position)), quat
+    arm = np.asarray(a.position) - np.asarray(b.pivot)
+    return np.asarray(b.pivot) + s * _pivot_travel(a, b) + rotate(
+        multiply(quat, conjugate(a.quat)), arm
+    ), quat
+
+
+def _pivot_travel(a: KeyPose, b: KeyPose) -> np.ndarray:
+    """(3,) m: how far the pivot of the turn from ``a`` to ``b`` travels: what the rotation alone
+    leaves of the way to ``b``'s position."""
+    arm = np.asarray(a.position) - np.asarray(b.pivot)
+    return np.asarray(b.position) - np.asarray(b.pivot) - rotate(multiply(b.quat, conjugate(a.quat)), arm)
 
 
 def min_jerk(s: float) -> float:
@@ -63,8 +87,7 @@ def interpolate(keys: Sequence[KeyPose], dt: float) -> list[Command]:
         s = 1.0 if span <= 0 else min(1.0, max(0.0, (t - a.t) / span))
         if b.ease:
             s = min_jerk(s)
-        pos = np.asarray(a.position) + s * (np.asarray(b.position) - np.asarray(a.position))
-        quat = slerp(a.quat, b.quat, s)
+        pos, quat = pose_between(a, b, s)
         grip = a.grip + s * (b.grip - a.grip)
         out.append(Command(tuple(pos), tuple(quat), float(grip)))
     return out
@@ -138,8 +161,8 @@ def flip_keys(
     unbent blade's angle) and slides at ``slide_speed`` (m/s) from 3 cm before the pancake's rim to
     90 % of its radius past its centre; then it lifts by ``lift`` m while levelling and moving ``shift`` m
     along +y (the roll throws the pancake towards -y), and rolls the spatula half a turn about its
-    handle in ``turn_time`` s. ``release_at`` (s after ``t0``) opens the
-    hand at that moment (a failure fixture). Returns key poses from ``t0``.
+    handle in ``turn_time`` s, raising it as the roll lowers the blade's edge. ``release_at`` (s
+    after ``t0``) opens the hand at that moment (a failure fixture). Returns key poses from ``t0``.
     """
     sp = cfg.spatula
     px, py = pancake_xy
@@ -167,8 +190,17 @@ def flip_keys(
     lift_x = x1 + 0.5 * sp.blade_length - 0.9 * pancake_radius
     lift_centre, lift_q = handle_at_edge(np.array([lift_x, py + shift, lift]), 0.0)
     up = hand(lift_centre, lift_q)
-    # The turn: half a roll about the handle's own axis (a wrist roll), the handle staying put.
-    turned = hand(lift_centre, multiply(lift_q, from_axis_angle((1, 0, 0), math.pi * 0.999)))
+    # The turn: half a roll about the handle's own axis (a wrist roll). The palm swings round the
+    # handle (on a straight line the handle would swing out by the palm's distance from it and
+    # sling the pancake), and the handle rises by as much as the roll lowers the blade's edge: the
+    # handle rises to the hand, so a roll about it leaves the blade pitched edge-down, and a low
+    # lift would strike the griddle with the edge.
+    turned_q = multiply(lift_q, from_axis_angle((1, 0, 0), math.pi * 0.999))
+    edge = np.array([lift_x, py + shift, lift])
+    turned_edge = lift_centre + rotate(multiply(turned_q, conjugate(lift_q)), edge - lift_centre)
+    rise = max(0.0, edge[2] - turned_edge[2])
+    turned = hand(lift_centre + np.array([0.0, 0.0, rise]), turned_q)
+    roll = {"pivot": tuple(lift_centre)}
     keys = [
         KeyPose(t0, start_pos, start_quat, 1.0),
         KeyPose(t0 + 1.0, pre[0], pre[1], 1.0),
@@ -176,7 +208,7 @@ def flip_keys(
         KeyPose(t0 + 1.7, down[0], down[1], 1.0),
         KeyPose(t0 + 1.7 + t_slide, end[0], end[1], 1.0, ease=False),
         KeyPose(t0 + 2.4 + t_slide, up[0], up[1], 1.0),
-        KeyPose(t0 + 2.4 + t_slide + turn_time, turned[0], turned[1], 1.0),
+        KeyPose(t0 + 2.4 + t_slide + turn_time, turned[0], turned[1], 1.0, **roll),
         # Hold while the pancake falls free, then out of the landing zone: up, then back.
         KeyPose(t0 + 2.9 + t_slide + turn_time, turned[0], turned[1], 1.0),
         KeyPose(t0 + 3.2 + t_slide + turn_time, turned[0] + np.array([0.0, 0.0, 0.1]), turned[1], 1.0),
@@ -188,26 +220,30 @@ def flip_keys(
 
 
 def open_hand_at(keys: Sequence[KeyPose], t: float, duration: float = 0.1) -> list[KeyPose]:
-    """``keys`` with the hand opening from ``t`` (s) over ``duration`` s and staying open after."""
-    p0, q0 = _pose_at(keys, t)
-    p1, q1 = _pose_at(keys, t + duration)
+    """``keys`` with the hand opening from ``t`` (s) over ``duration`` s and staying open after.
+
+    The keys between ``t`` and ``t + duration`` are dropped; a turn about a pivot that is cut goes on
+    about where its pivot has travelled to by then."""
     grip0 = next((k.grip for k in reversed(keys) if k.t <= t), keys[0].grip)
-    out = [k for k in keys if k.t < t]
-    out.append(KeyPose(t, p0, q0, grip0))
-    out.append(KeyPose(t + duration, p1, q1, 0.0))
-    out += [KeyPose(k.t, k.position, k.quat, 0.0, k.ease) for k in keys if k.t > t + duration]
-    return out
+    opening, pivot_then = _cut(keys, t, grip0)
+    opened, pivot_after = _cut(keys, t + duration, 0.0)
+    after = [replace(k, grip=0.0) for k in keys if k.t > t + duration]
+    if after and after[0].pivot is not None and pivot_after is not None:
+        after[0] = replace(after[0], pivot=pivot_after)
+    return [k for k in keys if k.t < t] + [opening, replace(opened, pivot=pivot_then)] + after
 
 
-def _pose_at(keys: Sequence[KeyPose], t: float) -> tuple[np.ndarray, np.ndarray]:
+def _cut(keys: Sequence[KeyPose], t: float, grip: float) -> tuple[KeyPose, tuple | None]:
+    """The key at time ``t`` on the path of ``keys`` (with ``grip``; on a turn, with its pivot), and
+    where that turn's pivot is at ``t`` (None off a turn)."""
     for a, b in itertools.pairwise(keys):
         if a.t <= t <= b.t:
             s = 0.0 if b.t == a.t else (t - a.t) / (b.t - a.t)
             s = min_jerk(s) if b.ease else s
-            return np.asarray(a.position) + s * (np.asarray(b.position) - np.asarray(a.position)), slerp(
-                a.quat, b.quat, s
-            )
-    return np.asarray(keys[-1].position), np.asarray(keys[-1].quat)
+            pos, quat = pose_between(a, b, s)
+            moved = None if b.pivot is None else tuple(np.asarray(b.pivot) + s * _pivot_travel(a, b))
+            return KeyPose(t, pos, quat, grip, pivot=b.pivot), moved
+    return KeyPose(t, keys[-1].position, keys[-1].quat, grip), None
 
 
 CUP_GRASP_QUAT = from_axis_angle((1.0, 0.0, 0.0), math.pi / 2)

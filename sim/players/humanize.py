@@ -24,8 +24,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from sim.kitchen import Command
-from sim.motions import KeyPose, interpolate
-from sim.transforms import from_axis_angle, multiply, normalize, slerp
+from sim.motions import KeyPose, interpolate, pose_between
+from sim.transforms import from_axis_angle, multiply, normalize
 
 
 @dataclass(frozen=True)
@@ -97,9 +97,8 @@ def humanize(keys: Sequence[KeyPose], humanity: Humanity, rng: np.random.Generat
             and rng.random() < humanity.overshoot_prob
         ):
             frac = min(float(rng.exponential(humanity.overshoot_frac)), 0.3)
-            past = np.asarray(b.position) + frac * (np.asarray(b.position) - np.asarray(a.position))
-            past_quat = slerp(a.quat, b.quat, 1.0 + frac)
-            out.append(KeyPose(end, tuple(past), tuple(normalize(past_quat)), b.grip, True))
+            past, past_quat = pose_between(a, b, 1.0 + frac)  # on past the target, along the same arc
+            out.append(KeyPose(end, tuple(past), tuple(normalize(past_quat)), b.grip, True, b.pivot))
             end += OVERSHOOT_CORRECTION * span
         out.append(replace(b, t=end))
     return out
