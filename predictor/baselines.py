@@ -25,7 +25,7 @@ from predictor.alignment import LeftRightHMM
 from predictor.detectors import group_folds
 from predictor.features import segment_features
 from predictor.segmentation import SegmentRecord
-from predictor.training import best_threshold, check_training_segments
+from predictor.training import best_threshold, check_false_alarm_budget, check_training_segments
 
 
 class PrefixLikelihoodBaseline(BaseEstimator):
@@ -43,6 +43,7 @@ class PrefixLikelihoodBaseline(BaseEstimator):
         window: int = 9,
         polyorder: int = 2,
         cv_splits: int = 5,
+        false_alarm_budget: float | None = None,
     ) -> None:
         self.n_states = n_states
         self.n_iter = n_iter
@@ -50,6 +51,7 @@ class PrefixLikelihoodBaseline(BaseEstimator):
         self.window = window
         self.polyorder = polyorder
         self.cv_splits = cv_splits
+        self.false_alarm_budget = false_alarm_budget
 
     def _raw(self, segment: SegmentRecord) -> np.ndarray:
         return segment_features(segment.pos, segment.euler, segment.rate_hz, self.window, self.polyorder)
@@ -68,6 +70,7 @@ class PrefixLikelihoodBaseline(BaseEstimator):
 
     def fit(self, segments: Sequence[SegmentRecord]) -> PrefixLikelihoodBaseline:
         check_training_segments(segments)
+        check_false_alarm_budget(self.false_alarm_budget)
         failed = np.array([s.failed for s in segments])
         groups = np.array([s.group for s in segments], dtype=object)
         raw = [self._raw(s) for s in segments]
@@ -81,7 +84,7 @@ class PrefixLikelihoodBaseline(BaseEstimator):
             hmm = self._fit_hmm([feats[i] for i in train], failed[train])
             for i in test:
                 maxima[i] = self._scores(hmm, feats[i]).max()
-        self.threshold_, self.cv_balanced_accuracy_ = best_threshold(maxima, failed)
+        self.threshold_, self.cv_balanced_accuracy_ = best_threshold(maxima, failed, self.false_alarm_budget)
         self.hmm_ = self._fit_hmm(feats, failed)
         self.skip_ = self.window - 1
         return self

@@ -165,7 +165,15 @@ def cross_validate(
         results["no_hmm"].thresholds.append(plain.threshold_)
         for i, seg in zip(test, test_segs, strict=True):
             _record(results["no_hmm"], i, plain.score(seg), plain.threshold_)
-        hmm_keys = ("n_states", "n_iter", "min_covar", "window", "polyorder", "cv_splits")
+        hmm_keys = (
+            "n_states",
+            "n_iter",
+            "min_covar",
+            "window",
+            "polyorder",
+            "cv_splits",
+            "false_alarm_budget",
+        )
         prefix = PrefixLikelihoodBaseline(**{key: params[key] for key in hmm_keys if key in params}).fit(
             train_segs
         )

@@ -150,7 +150,13 @@ def write_report(
             for (s, k, _), a in zip(full_model.detectors_, full_model.acc_, strict=True)
         ),
         f"- time prior: anchor `{full_model.anchor_}`, sigma {full_model.sigma_:.1f} frames, threshold "
-        f"{full_model.threshold_:.3g} (inner-CV balanced accuracy {_pct(full_model.cv_balanced_accuracy_)})",
+        f"{full_model.threshold_:.3g} (inner-CV balanced accuracy {_pct(full_model.cv_balanced_accuracy_)}"
+        + (
+            ""
+            if full_model.false_alarm_budget is None
+            else f", among thresholds alarming on at most {_pct(full_model.false_alarm_budget)} of successes"
+        )
+        + ")",
         "",
         "## Figures",
         "",

@@ -72,11 +72,23 @@ def check_training_segments(segments: Sequence[SegmentRecord]) -> None:
         raise ValueError(f"grouped cross-validation needs >= 2 groups (player styles), got {sorted(groups)}")
 
 
-def best_threshold(scores: np.ndarray, failed: np.ndarray) -> tuple[float, float]:
+def check_false_alarm_budget(budget: float | None) -> None:
+    """A ``false_alarm_budget`` is None or a rate in [0, 1]."""
+    if budget is not None and not 0.0 <= budget <= 1.0:
+        raise ValueError(f"false_alarm_budget: a rate in [0, 1] or None, got {budget!r}")
+
+
+def best_threshold(
+    scores: np.ndarray, failed: np.ndarray, false_alarm_budget: float | None = None
+) -> tuple[float, float]:
     """The threshold on per-segment maximum scores with the best balanced accuracy of
     ``score > threshold`` predicting failure, and that balanced accuracy.
 
-    Candidates are midpoints between consecutive distinct scores (and just above the largest).
+    ``false_alarm_budget`` (a rate in [0, 1]) keeps only thresholds that alarm on at most that
+    fraction of the successes (a Neyman-Pearson operating point: a live alert on a flip that is
+    going well costs the player more than a missed one); None puts no bound.
+    Candidates are midpoints between consecutive distinct scores (and just above the largest,
+    which never alarms and so always meets the budget).
     """
     scores = np.asarray(scores, dtype=np.float64)
     failed = np.asarray(failed, dtype=bool)
@@ -88,6 +100,8 @@ def best_threshold(scores: np.ndarray, failed: np.ndarray) -> tuple[float, float
     tpr = (pred & failed).sum(axis=1) / max(failed.sum(), 1)
     tnr = (~pred & ~failed).sum(axis=1) / max((~failed).sum(), 1)
     bal = 0.5 * (tpr + tnr)
+    if false_alarm_budget is not None:
+        bal = np.where(1.0 - tnr <= false_alarm_budget + 1e-12, bal, -np.inf)
     best = int(np.argmax(bal))
     return float(candidates[best]), float(bal[best])
 
@@ -104,6 +118,8 @@ class OutcomePredictor(BaseEstimator):
         state needs to be a candidate (the set is chosen by inner grouped CV).
     gamma_floor : failure frames with a smaller posterior of the state are left out.
     use_hmm : False gives the baseline without alignment: detectors on all failure frames, no time prior.
+    false_alarm_budget : the threshold is the best inner-CV balanced accuracy among those that alarm
+        on at most this fraction of the successes (None: no bound).
     vote : ``"hard"`` (0/1, the paper's) or ``"soft"`` (failure probability) per detector.
     anchors, sigma_factors : the grid for the time prior (sigma = factor x mean state duration).
     cv_splits : grouped folds for every inner choice. frame_stride : keep every n-th training frame.
@@ -143,6 +159,7 @@ class OutcomePredictor(BaseEstimator):
         forest_max_depth: int = 10,
         random_state: int = 0,
         learn_until_failure: bool = True,
+        false_alarm_budget: float | None = None,
     ) -> None:
         self.n_states = n_states
         self.n_iter = n_iter
@@ -164,6 +181,7 @@ class OutcomePredictor(BaseEstimator):
         self.forest_max_depth = forest_max_depth
         self.random_state = random_state
         self.learn_until_failure = learn_until_failure
+        self.false_alarm_budget = false_alarm_budget
 
     # --- validation -------------------------------------------------------------------------------
 
@@ -183,6 +201,7 @@ class OutcomePredictor(BaseEstimator):
             raise ValueError(f"cv_splits: must be >= 2, got {self.cv_splits!r}")
         if not 0.0 <= self.gamma_floor < 1.0:
             raise ValueError(f"gamma_floor: must be in [0, 1), got {self.gamma_floor!r}")
+        check_false_alarm_budget(self.false_alarm_budget)
 
     # --- features ---------------------------------------------------------------------------------
 
@@ -333,7 +352,7 @@ class OutcomePredictor(BaseEstimator):
                         for v in oof_votes
                     ]
                 )
-                th, bal = best_threshold(maxima, failed)
+                th, bal = best_threshold(maxima, failed, self.false_alarm_budget)
                 grid.append(
                     {
                         "states": [None if s is None else int(s) for s in subset],

@@ -41,6 +41,11 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vote", choices=["hard", "soft"], default="hard", help="detector votes c_i(t)")
     parser.add_argument("--frame-stride", type=int, default=1, help="keep every n-th training frame")
     parser.add_argument("--seed", type=int, default=0, help="random state of the forests")
+    parser.add_argument(
+        "--false-alarm-budget",
+        type=float,
+        help="the threshold alarms on at most this fraction of the successes in inner CV (default: no bound)",
+    )
 
 
 def _params(args: argparse.Namespace) -> dict:
@@ -50,6 +55,7 @@ def _params(args: argparse.Namespace) -> dict:
         "vote": args.vote,
         "frame_stride": args.frame_stride,
         "random_state": args.seed,
+        "false_alarm_budget": args.false_alarm_budget,
     }
 
 

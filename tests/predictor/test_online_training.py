@@ -131,6 +131,23 @@ def test_best_threshold_maximises_balanced_accuracy():
     assert bal == 0.5
 
 
+def test_a_false_alarm_budget_trades_recall_for_fewer_alarms_on_successes():
+    scores = np.array([0.1, 0.2, 0.3, 0.4, 0.65, 0.35, 0.5, 0.6, 0.7, 0.8])
+    failed = np.array([0, 0, 0, 0, 0, 1, 1, 1, 1, 1], bool)
+
+    def alarms(th):
+        return int(((scores > th) & ~failed).sum()), int(((scores > th) & failed).sum())
+
+    free, bal = best_threshold(scores, failed)
+    assert alarms(free) == (2, 5) and bal == pytest.approx(0.8)  # every failure, 2 of 5 successes
+    bounded, bal = best_threshold(scores, failed, false_alarm_budget=0.2)
+    assert alarms(bounded) == (1, 4) and bal == pytest.approx(0.8)
+    never, bal = best_threshold(scores, failed, false_alarm_budget=0.0)
+    assert alarms(never) == (0, 2) and bal == pytest.approx(0.7)
+    with pytest.raises(ValueError, match="false_alarm_budget"):
+        OutcomePredictor(false_alarm_budget=1.5).fit([])
+
+
 def test_failures_teach_only_their_frames_before_the_failure_event(fitted, flip_segments):
     """The fitted model's separability counts a failed segment in a state only when Viterbi put one
     of its frames before the failure event there; learning from every frame counts more."""
