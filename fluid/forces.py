@@ -183,7 +183,7 @@ def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight
         for f in range(6):
             d, nrm, act = box_face(xi, st.box_lo[w], st.box_hi[w], st.box_kind[w], f)
             if act == 1 and d < h:
-                diag += st.box_friction[w] * wall_visc_lap(d, h)
+                diag += st.box_friction[w, f] * wall_visc_lap(d, h)
                 if ti.static(with_pressure):
                     a_pres += st.rho0 * st.wall_scale * dpi * wall_slice_spiky(d, h) * nrm
     k_visc = dt * st.mu / ri

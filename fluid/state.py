@@ -118,8 +118,9 @@ class FluidState:
         )  # fmt: skip
         # static boxes
         self.box_lo, self.box_hi = v3(), v3()
-        self.box_kind, self.box_friction = ti.field(ti.i32), ti.field(ti.f32)
-        fb.dense(ti.i, MAX_BOXES).place(self.box_lo, self.box_hi, self.box_kind, self.box_friction)
+        self.box_kind, self.box_friction = ti.field(ti.i32), ti.field(ti.f32)  # friction per face (6)
+        fb.dense(ti.i, MAX_BOXES).place(self.box_lo, self.box_hi, self.box_kind)
+        fb.dense(ti.ij, (MAX_BOXES, 6)).place(self.box_friction)
         # scalars: [0] number of boxes
         self.meta = ti.field(ti.i32)
         fb.dense(ti.i, 2).place(self.meta)

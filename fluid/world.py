@@ -49,6 +49,18 @@ def _as_vec3(name: str, value) -> np.ndarray:
     return a
 
 
+def _face_frictions(friction, inside: bool) -> np.ndarray:
+    """Per-face wall friction (6,) of a static box from one number or, for a container, six [1]."""
+    f = np.asarray(friction, dtype=np.float64).reshape(-1)
+    if f.shape not in ((1,), (6,)) or (f.shape == (6,) and not inside):
+        raise ValueError(
+            f"friction must be a number (or, for a container, 6 numbers: -x, +x, -y, +y, -z, +z), got {friction!r}"
+        )
+    if not np.all(np.isfinite(f)) or np.any(f < 0):
+        raise ValueError(f"friction must be finite numbers >= 0, got {friction!r}")
+    return np.broadcast_to(f, (6,))
+
+
 def _lattice_box(lo: np.ndarray, hi: np.ndarray, spacing: float) -> np.ndarray:
     counts = np.floor((hi - lo) / spacing + 1e-6).astype(int)
     if np.any(counts < 1):
@@ -153,7 +165,7 @@ class FluidWorld:
         self._wrench = np.zeros((cfg.max_bodies, 2, 3))
         self._body_rows = np.zeros((cfg.max_bodies, 18), dtype=np.float32)  # see _place_bodies
         self._step_out = np.zeros(3 + 6 * cfg.max_bodies, dtype=np.float32)  # see FluidState.end_step
-        self._boxes: list[tuple[np.ndarray, np.ndarray, int, float]] = []
+        self._boxes: list[tuple[np.ndarray, np.ndarray, int]] = []  # lo, hi, kind
         self._n = 0
         self._nb = 0
         self._xv: tuple[np.ndarray, np.ndarray] | None = None  # see _read_xv
@@ -198,7 +210,7 @@ class FluidWorld:
         return self._nb
 
     # ------------------------------------------------------------------ boundaries
-    def add_static_box_boundary(self, lo, hi, inside: bool = True, friction: float = 1.0) -> int:
+    def add_static_box_boundary(self, lo, hi, inside: bool = True, friction=1.0) -> int:
         """Add an analytic static box boundary with density support; returns its index.
 
         Args:
@@ -206,13 +218,13 @@ class FluidWorld:
             inside: True keeps the fluid inside the box (the kitchen box); False keeps it outside a
                 solid box (the griddle plate).
             friction: scale of the wall's viscous drag (0 free slip, 1 no-slip with the fluid's
-                viscosity).
+                viscosity); a container also takes one per face, (6,) in the order -x, +x, -y, +y,
+                -z, +z (e.g. free-slip side walls of a thin slab that stands in for a 2D flow).
         """
         lo_a, hi_a = _as_vec3("lo", lo), _as_vec3("hi", hi)
         if np.any(hi_a <= lo_a):
             raise ValueError(f"hi must exceed lo on every axis, got lo={lo_a.tolist()} hi={hi_a.tolist()}")
-        if not math.isfinite(friction) or friction < 0:
-            raise ValueError(f"friction must be a finite number >= 0, got {friction!r}")
+        faces = _face_frictions(friction, inside)
         if self._n:
             d = box_distance_np(self.positions(), lo_a, hi_a, INSIDE if inside else SOLID)
             if np.any(d < 0.5 * self.config.particle_radius):
@@ -225,9 +237,10 @@ class FluidWorld:
         st.box_lo[k] = lo_a.tolist()
         st.box_hi[k] = hi_a.tolist()
         st.box_kind[k] = kind
-        st.box_friction[k] = float(friction)
+        for f in range(6):
+            st.box_friction[k, f] = float(faces[f])
         st.meta[0] = k + 1
-        self._boxes.append((lo_a, hi_a, kind, float(friction)))
+        self._boxes.append((lo_a, hi_a, kind))
         return k
 
     def add_rigid_body(self, name: str, points_body: np.ndarray, friction: float = 1.0) -> int:
@@ -397,7 +410,7 @@ class FluidWorld:
         if len(out):
             raise ValueError(f"point {out[0]} at {pts[out[0]].tolist()} lies outside the domain {lo}..{hi}")
         tol = 0.5 * cfg.particle_radius
-        for w, (blo, bhi, kind, _) in enumerate(self._boxes):
+        for w, (blo, bhi, kind) in enumerate(self._boxes):
             d = box_distance_np(pts, blo, bhi, kind)
             bad = np.flatnonzero(d < tol)
             if len(bad):

@@ -1,14 +1,15 @@
 """Dam break (n^2 = 2 column) against Martin & Moyce (1952); data: fluid.validation (cited there).
 
-A column of width a and height 2a in a thin slab (2 cm deep) with no-slip walls, water with a model
-viscosity from Monaghan's artificial-viscosity relation mu = rho0 alpha h c / 10 (alpha = 0.02,
-h = 5 mm support, c = 20 m/s), no surface tension. Surge front Z = z/a against T = t sqrt(2 g / a),
-compared over 0.8 <= T <= 3.3.
+A column of width a and height 2a in a thin slab (2 cm deep), water with a model viscosity from
+Monaghan's artificial-viscosity relation mu = rho0 alpha h c / 10 (alpha = 0.02, h = 5 mm support,
+c = 20 m/s), no surface tension. Surge front Z = z/a against T = t sqrt(2 g / a), compared over
+0.8 <= T <= 3.3. The floor and the end walls are no-slip; the slab's two side walls are free slip:
+they stand in for the experiment's two-dimensional flow, and with the model viscosity (200 times
+water's) their drag stalled the thin front late (-10 % at T = 2.5, -17 % at T = 3.3).
 
 The issue asks for a mean error <= 5 % and a max <= 10 %. Measured: at 5 mm spacing (fast test)
-mean 3.7 %, max 7.4 %; at 2.5 mm spacing (slow test) mean 5.6 %, max 9.9 %: the simulated front
-trails the experiment late (wall drag in the thin slab). The fine test's thresholds are what the
-solver meets, so that regressions show; the gap to the issue's mean target is reported, not hidden.
+mean 4.5 %, max 6.9 %; at 2.5 mm spacing (slow test) mean 4.2 %, max 8.9 % (the front leads the
+experiment early, T < 1.3, where Martin & Moyce's release is known to lag).
 """
 
 import dataclasses
@@ -36,7 +37,10 @@ def _dam_break(r: float, a: float = 0.05, depth: float = 0.02) -> np.ndarray:
         boundary_capacity=16,
     )
     w = FluidWorld(cfg)
-    w.add_static_box_boundary((0.0, 0.0, 0.0), (length, depth, height), inside=True, friction=1.0)
+    # faces -x, +x, -y, +y, -z, +z: the slab's sides (y) free slip, see the module docstring
+    w.add_static_box_boundary(
+        (0.0, 0.0, 0.0), (length, depth, height), inside=True, friction=(1, 1, 0, 0, 1, 1)
+    )
     w.emit_box((0.0, 0.0, 0.0), (a, depth, 2 * a))
     t_exp, z_exp = martin_moyce(0.8, 3.3)
     t, errors = 0.0, []
@@ -59,4 +63,4 @@ def test_dam_break_front_follows_martin_moyce_coarse():
 @pytest.mark.slow
 def test_dam_break_front_follows_martin_moyce_fine():
     err = _dam_break(0.00125)
-    assert err.mean() <= 0.065 and err.max() <= 0.10, err
+    assert err.mean() <= 0.05 and err.max() <= 0.10, err

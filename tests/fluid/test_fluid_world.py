@@ -153,3 +153,17 @@ def test_clear_empties_the_world_for_reuse():
     assert np.allclose(w.velocities(), 0.0)
     info = w.step(1 / 240)
     assert w.num_particles == n and info.max_speed < 0.1
+
+
+def test_static_box_friction_is_one_number_or_one_per_face_of_a_container():
+    w = FluidWorld(small_config())
+    lo, hi = (-0.05, -0.05, -0.02), (0.05, 0.05, 0.1)
+    for bad, inside in (
+        ((1.0, 0.0), True),
+        ((1.0,) * 6, False),
+        (-1.0, True),
+        ((1, 1, 0, 0, 1, float("nan")), True),
+    ):
+        with pytest.raises(ValueError, match="friction"):
+            w.add_static_box_boundary(lo, hi, inside=inside, friction=bad)
+    assert w.add_static_box_boundary(lo, hi, inside=True, friction=(1, 1, 0, 0, 1, 1)) == 0
