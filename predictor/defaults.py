@@ -29,7 +29,7 @@ DEFAULT_MODEL_COMMANDS = (
 )
 """The command sequence that makes ``predictor/models/flip.npz`` (run from the repository root)."""
 
-ALERTING_FLIP = ("clumsy", 1856335458)
+ALERTING_FLIP = ("clumsy", 644602188)
 """``(style, seed)`` of a scripted flip that fails and that the default flip model alerts on before the
 pancake leaves the griddle (see the module docstring)."""
 
