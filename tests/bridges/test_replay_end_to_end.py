@@ -14,7 +14,7 @@ from session_api import create_session
 from server.cli import main
 from server.export import export_parquet
 from server.store import Store, StoredEpisode
-from sim.episode import MemorySink, frame_arrays, frames_to_table
+from sim.episode import EventKind, MemorySink, frame_arrays, frames_to_table
 from sim.players.session import play_scripted_episode
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
@@ -117,5 +117,7 @@ def test_a_flip_replayed_into_a_stepped_session_reproduces_it_exactly(tmp_path, 
     commands = frame_arrays(episode.frames)["target_pos"][1:]
     ran = frame_arrays(replayed.frames)["target_pos"][1:]
     n = min(len(commands), len(ran))  # the session judges the episode once its task is done
-    assert n > 0.9 * len(commands) and np.array_equal(commands[:n], ran[:n])
+    # ... which is when the spatula was put down: every command up to then ran, on its own tick
+    put_down = max(e.frame_index for e in episode.events if e.kind is EventKind.SPATULA_RELEASED)
+    assert n >= put_down and np.array_equal(commands[:n], ran[:n]), (n, put_down, len(commands))
     assert results_of(replayed.meta) == recorded and "(same;" in captured.out, captured.out
