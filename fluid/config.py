@@ -71,7 +71,11 @@ class FluidConfig:
     # half the iterations, but close pairs barely repel: a resting column clumps at the floor and
     # sinks, a dam break peaks at 27 % compression), see fluid.dfsph
     dfsph_gradient: str = "spiky"
-    viscosity_sweeps: int = 3  # Jacobi sweeps of the implicit viscosity step per substep [1]
+    # implicit viscosity (fluid.viscosity): "cg" (converged until the residual has fallen by
+    # viscosity_tolerance) or "jacobi" (viscosity_max_iterations sweeps, cheaper, unconverged at large dt mu)
+    viscosity_solver: str = "cg"
+    viscosity_tolerance: float = 0.01  # [1]
+    viscosity_max_iterations: int = 50  # CG iterations per substep at most, or Jacobi sweeps [1]
     wall_margin: float = 0.9  # closest approach of a particle centre to a static wall, in radii [1]
     surface_threshold: float = 0.32  # colour-gradient threshold |n| * h above which sigma acts [1]
     max_neighbors: int = 96  # neighbour list slots per particle (fluid) [1]
@@ -96,6 +100,7 @@ class FluidConfig:
             "dfsph_max_correction_speed",
             "surface_threshold",
             "wall_margin",
+            "viscosity_tolerance",
         ):
             value = getattr(self, name)
             if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
@@ -108,7 +113,7 @@ class FluidConfig:
             "pcisph_min_iterations",
             "pcisph_max_iterations",
             "dfsph_max_iterations",
-            "viscosity_sweeps",
+            "viscosity_max_iterations",
             "max_neighbors",
             "max_boundary_neighbors",
             "max_bodies",
@@ -141,6 +146,10 @@ class FluidConfig:
         if self.dfsph_gradient not in ("poly6", "spiky"):
             raise ValueError(
                 f"FluidConfig.dfsph_gradient must be 'poly6' or 'spiky', got {self.dfsph_gradient!r}"
+            )
+        if self.viscosity_solver not in ("cg", "jacobi"):
+            raise ValueError(
+                f"FluidConfig.viscosity_solver must be 'cg' or 'jacobi', got {self.viscosity_solver!r}"
             )
         if self.arch not in (None, "cpu", "cuda"):
             raise ValueError(f"FluidConfig.arch must be 'cpu', 'cuda' or None, got {self.arch!r}")

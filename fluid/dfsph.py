@@ -30,7 +30,7 @@ import numpy as np
 import taichi as ti
 
 from . import stages
-from .forces import colour_gradient, forces_at, viscosity_jacobi, viscosity_reaction, wall_fraction
+from .forces import colour_gradient, forces_at, viscosity_reaction, wall_fraction
 from .kernels import (
     lattice_offsets,
     poly6,
@@ -202,14 +202,14 @@ class DFSPHSolver(WCSPHSolver):
     def __init__(
         self,
         st: FluidState,
-        viscosity_sweeps: int,
+        viscosity: tuple[str, float, int],
         spacing: float,
         tolerance: float,
         divergence_tolerance: float,
         min_iter: int,
         max_iter: int,
     ):
-        super().__init__(st, viscosity_sweeps)
+        super().__init__(st, viscosity)
         off = lattice_offsets(spacing, st.h)
         g = st.mass * (spiky_grad_np(off, st.h) if st.dfsph_spiky else poly6_grad_np(off, st.h))
         self.den_floor = DEN_FLOOR * float(np.sum(g * g))  # [kg^2/m^8]
@@ -261,9 +261,9 @@ class DFSPHSolver(WCSPHSolver):
         return self._residuals(n, dt, density)
 
     @ti.kernel
-    def _forces(self, n: ti.i32, dt: ti.f32, weight: ti.f32, wscale: ti.f32) -> ti.f32:
-        """Store the divergence solve's stiffness; non-pressure forces and the implicit viscosity
-        sweeps give v*; the density solve's warm start and residual."""
+    def _forces(self, n: ti.i32, dt: ti.f32, weight: ti.f32):
+        """Store the divergence solve's stiffness; the explicit non-pressure forces give u*, the
+        start of the implicit viscosity solve."""
         st = self.st
         ti.loop_config(serialize=st.serial)
         for i in range(n):
@@ -271,14 +271,16 @@ class DFSPHSolver(WCSPHSolver):
             a = forces_at(st, i, False, weight, dt)
             vs = st.v[i] + dt * a
             st.vstar[i] = vs
-            st.vit[0, i] = vs
-        for sweep in ti.static(range(self.sweeps)):  # a few Jacobi sweeps, not a neighbour loop
-            ti.loop_config(serialize=st.serial)
-            for i in range(n):
-                st.vit[1 - sweep % 2, i] = viscosity_jacobi(st, i, sweep % 2, dt)
+            st.vvis[i] = vs
+
+    @ti.kernel
+    def _viscous_velocity(self, n: ti.i32, dt: ti.f32, weight: ti.f32, wscale: ti.f32) -> ti.f32:
+        """Take the viscosity solve's velocity (its reaction to the bodies); the density solve's warm
+        start and residual."""
+        st = self.st
         ti.loop_config(serialize=st.serial)
         for i in range(n):
-            vi = st.vit[self.sweeps % 2, i]
+            vi = st.vvis[i]
             if st.bnbc[i] > 0:
                 viscosity_reaction(st, i, vi, weight)
             st.v[i] = vi
@@ -310,7 +312,9 @@ class DFSPHSolver(WCSPHSolver):
         wscale = weight / dt
         err = self._lists(n, nb, dt, tau, wscale)
         it = self._solve(err, n, dt, wscale, self.divergence_tolerance, False)
-        err = self._forces(n, dt, weight, wscale)
+        self._forces(n, dt, weight)
+        self.viscosity.solve(n, dt)
+        err = self._viscous_velocity(n, dt, weight, wscale)
         it += self._solve(err, n, dt, wscale, self.tolerance, True)
         self.last_iterations += it
         return self._finish_dfsph(n, dt)

@@ -128,7 +128,7 @@ def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight
       (Morris 2000), not Mueller's ``-lap(c)/|n|``: on a 2-spacing support the discrete lap(c) of a
       flat face is as large as a corner's, which squeezes thin drops instead of rounding them.
 
-    Also prepares the implicit viscosity step (eq. 6, see :func:`viscosity_jacobi`): writes the
+    Also prepares the implicit viscosity step (eq. 6, see :mod:`fluid.viscosity`): writes the
     diagonal ``vdiag_i = dt mu/rho_i (sum_j V_j lap W_ij + boundary terms)`` and the boundary
     velocity term ``vbnd_i``. Adds ``weight`` times the reaction of every boundary pressure contact
     to its body's force and torque (Akinci et al. 2012, eq. 11).
@@ -193,27 +193,6 @@ def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight
     if ti.static(st.sigma > 0.0) and surface_i:
         a += st.sigma * kappa * ni / ri  # CSF: f = sigma kappa n (Brackbill et al. 1992)
     return a
-
-
-@ti.func
-def viscosity_jacobi(st: ti.template(), i: ti.i32, src: ti.i32, dt: ti.f32) -> vec3:
-    """One Jacobi sweep of backward-Euler viscosity, eq. (6) integrated implicitly:
-
-    ``u_i (1 + D_i) = u*_i + dt mu/rho_i (sum_j V_j lap W_ij u_j + sum_b V_b lap W_ib u_b)``,
-    with ``D_i`` the sum of all those coefficients (walls at rest add to ``D_i`` only). Each sweep
-    is a convex combination of velocities, so it is stable at any dt (no explicit viscous time-step
-    limit); a few sweeps converge for the moderate ``D_i`` of a CFL step (cf. Weiler et al. 2018,
-    who solve the same backward-Euler system with CG).
-    """
-    h = st.h
-    k_visc = dt * st.mu / st.rho[i]
-    xi = st.x[i]
-    acc = st.vstar[i] + st.vbnd[i]
-    for k in range(st.nbc[i]):
-        j = st.nbl[i, k]
-        r = xi - st.x[j]
-        acc += k_visc * st.mass / st.rho[j] * visc_lap(r.norm(), h) * st.vit[src, j]
-    return acc / (1.0 + st.vdiag[i])
 
 
 @ti.func

@@ -58,13 +58,13 @@ class PCISPHSolver(WCSPHSolver):
     def __init__(
         self,
         st: FluidState,
-        viscosity_sweeps: int,
+        viscosity: tuple[str, float, int],
         spacing: float,
         tolerance: float,
         min_iter: int,
         max_iter: int,
     ):
-        super().__init__(st, viscosity_sweeps)
+        super().__init__(st, viscosity)
         self.dsum = delta_sum(spacing, st.h)
         self.diverged = False
         self.bulk_diagonal = (
@@ -83,11 +83,11 @@ class PCISPHSolver(WCSPHSolver):
         return WARM_START * ratio * ratio
 
     @ti.kernel
-    def _start(self, n: ti.i32, src: ti.i32, dt: ti.f32, warm: ti.f32):
+    def _start(self, n: ti.i32, dt: ti.f32, warm: ti.f32):
         st = self.st
         ti.loop_config(serialize=st.serial)
         for i in range(n):
-            vi = st.vit[src, i]  # velocity with all non-pressure forces
+            vi = st.vvis[i]  # velocity with all non-pressure forces
             st.acc[i] = (vi - st.v[i]) / dt
             st.xp[0, i], _ = stages.project(st, st.x[i] + dt * vi, vi)
             diag = ti.max(pcisph_diagonal(st, i), self.bulk_diagonal)
@@ -121,12 +121,12 @@ class PCISPHSolver(WCSPHSolver):
         return e_mean
 
     @ti.kernel
-    def _finish_pcisph(self, n: ti.i32, src: ti.i32, par: ti.i32, dt: ti.f32, weight: ti.f32) -> ti.f32:
+    def _finish_pcisph(self, n: ti.i32, par: ti.i32, dt: ti.f32, weight: ti.f32) -> ti.f32:
         st = self.st
         ti.loop_config(serialize=st.serial)
         for i in range(n):
             if st.bnbc[i] > 0:
-                viscosity_reaction(st, i, st.vit[src, i], weight)
+                viscosity_reaction(st, i, st.vvis[i], weight)
                 self._boundary_reaction(i, par, weight)
             stages.integrate(st, i, dt, st.acc[i] + st.ap[i], st.rho[i])
         return stages.finish_substep(st, n)
@@ -152,8 +152,8 @@ class PCISPHSolver(WCSPHSolver):
         The loop stops at the tolerance or at the iteration limit (as in S&P 2009).
         """
         self._prepare(n, nb, dt, tau, weight)
-        src = self._viscous_sweeps(n, dt)
-        self._start(n, src, dt, self.warm_share(dt))
+        self.viscosity.solve(n, dt)
+        self._start(n, dt, self.warm_share(dt))
         self.last_dt = dt
         par, it, best = 1, 0, float("inf")
         while True:
@@ -167,7 +167,7 @@ class PCISPHSolver(WCSPHSolver):
             best = min(best, err)
             par = 1 - par
         self.last_iterations += it
-        res = self._finish_pcisph(n, src, par, dt, weight)
+        res = self._finish_pcisph(n, par, dt, weight)
         if self.diverged:  # do not warm-start the next substep from a pressure that was amplifying
             self._reset_pressure(n)
             self.diverged = False

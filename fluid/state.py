@@ -85,6 +85,8 @@ class FluidState:
         self.pdelta = ti.field(ti.f32)  # PCISPH per-particle correction factor [Pa m^3/kg]
         self.nbc, self.bnbc = ti.field(ti.i32), ti.field(ti.i32)  # neighbour counts
         self.vstar, self.vbnd = v3(), v3()  # implicit viscosity: explicit velocity, boundary term [m/s]
+        self.vvis = v3()  # implicit viscosity: the solve's iterate, the velocity after it [m/s]
+        self.cg_r, self.cg_p, self.cg_ap = v3(), v3(), v3()  # its CG residual, direction, A p [m/s]
         self.ncol = v3()  # colour-field gradient [1/m]
         self.vdiag = ti.field(ti.f32)  # implicit viscosity: diagonal coefficient [1]
         # DFSPH: factor alpha [m^5/kg], walls' density gradient [kg/m^4], in the divergence solve (0/1),
@@ -93,12 +95,12 @@ class FluidState:
         self.kap, self.ksum = ti.field(ti.f32), ti.field(ti.f32)
         _each(fb, ti.i, cap,
             self.x, self.v, self.acc, self.ap, self.rho, self.p, self.pbar, self.pdelta, self.nbc, self.bnbc, self.vstar, self.vbnd, self.ncol,
-            self.vdiag, self.alpha, self.gwall, self.div_on, self.kap, self.ksum,
+            self.vdiag, self.alpha, self.gwall, self.div_on, self.kap, self.ksum, self.vvis, self.cg_r, self.cg_p,
+            self.cg_ap,
         )  # fmt: skip
         self.xp = v3()  # (2, capacity) predicted positions, double buffered (PCISPH) [m]
-        self.vit = v3()  # (2, capacity) viscosity Jacobi iterates, double buffered [m/s]
         self.kstore = ti.field(ti.f32)  # (2, capacity) DFSPH warm start: [0] divergence, [1] density solve
-        _each(fb, ti.ij, (2, cap), self.xp, self.vit, self.kstore)  # (kappa dt^2) [kg/m^3 m^5/kg]
+        _each(fb, ti.ij, (2, cap), self.xp, self.kstore)  # (kappa dt^2) [kg/m^3 m^5/kg]
         self.nbl, self.bnbl = ti.field(ti.i32), ti.field(ti.i32)  # neighbour lists
         fb.dense(ti.ij, (cap, self.max_nb)).place(self.nbl)
         fb.dense(ti.ij, (cap, self.max_bnb)).place(self.bnbl)

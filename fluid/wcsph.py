@@ -1,14 +1,15 @@
 """Weakly compressible SPH as in the paper (eq. 1-6).
 
 A substep is three kinds of kernel launch: prepare (grids, neighbour lists, density, explicit
-forces), a few Jacobi sweeps of implicit viscosity, finish (integration and statistics).
+forces), the implicit viscosity solve (fluid.viscosity), finish (integration and statistics).
 """
 
 import taichi as ti
 
 from . import stages
-from .forces import forces_at, viscosity_jacobi, viscosity_reaction
+from .forces import forces_at, viscosity_reaction
 from .state import FluidState
+from .viscosity import ViscositySolver
 
 
 @ti.data_oriented
@@ -19,9 +20,10 @@ class WCSPHSolver:
 
     wcsph = True
 
-    def __init__(self, st: FluidState, viscosity_sweeps: int):
+    def __init__(self, st: FluidState, viscosity: tuple[str, float, int]):
+        """viscosity: (method, tolerance, max iterations) of :class:`fluid.viscosity.ViscositySolver`."""
         self.st = st
-        self.sweeps = viscosity_sweeps if st.mu > 0 else 0
+        self.viscosity = ViscositySolver(st, *viscosity)
         self.last_iterations = 0
 
     @ti.kernel
@@ -34,39 +36,25 @@ class WCSPHSolver:
             a = forces_at(st, i, ti.static(self.wcsph), weight, dt)
             vs = st.v[i] + dt * a
             st.vstar[i] = vs
-            st.vit[0, i] = vs
+            st.vvis[i] = vs
 
     @ti.kernel
-    def _viscosity(self, n: ti.i32, src: ti.i32, dt: ti.f32):
+    def _finish(self, n: ti.i32, dt: ti.f32, weight: ti.f32) -> ti.f32:
         st = self.st
         ti.loop_config(serialize=st.serial)
         for i in range(n):
-            st.vit[1 - src, i] = viscosity_jacobi(st, i, src, dt)
-
-    @ti.kernel
-    def _finish(self, n: ti.i32, src: ti.i32, dt: ti.f32, weight: ti.f32) -> ti.f32:
-        st = self.st
-        ti.loop_config(serialize=st.serial)
-        for i in range(n):
-            vi = st.vit[src, i]
+            vi = st.vvis[i]
             if st.bnbc[i] > 0:
                 viscosity_reaction(st, i, vi, weight)
             stages.integrate(st, i, dt, (vi - st.v[i]) / dt, st.rho[i])
         return stages.finish_substep(st, n)
 
-    def _viscous_sweeps(self, n: int, dt: float) -> int:
-        src = 0
-        for _ in range(self.sweeps):
-            self._viscosity(n, src, dt)
-            src = 1 - src
-        return src
-
     def substep(self, n: int, nb: int, dt: float, tau: float, weight: float) -> float:
         """Advance n particles by dt [s] with bodies at time tau into the step (wrench weight dt/DT).
         Returns the max speed [m/s], or -1 - index of a non-finite particle."""
         self._prepare(n, nb, dt, tau, weight)
-        src = self._viscous_sweeps(n, dt)
-        return self._finish(n, src, dt, weight)
+        self.viscosity.solve(n, dt)
+        return self._finish(n, dt, weight)
 
     def begin_step(self) -> None:
         """Reset the per-step iteration counter."""

@@ -144,16 +144,17 @@ class FluidWorld:
             cfg, self._mass, _wall_scale(cfg.spacing, h, lattice_w), _gradient_scale(cfg.spacing, h, lattice_w),
             self.arch,
         )  # fmt: skip
+        visc = (cfg.viscosity_solver, cfg.viscosity_tolerance, cfg.viscosity_max_iterations)
         if cfg.solver is SolverKind.WCSPH:
-            self._solver: WCSPHSolver = WCSPHSolver(self._st, cfg.viscosity_sweeps)
+            self._solver: WCSPHSolver = WCSPHSolver(self._st, visc)
         elif cfg.solver is SolverKind.DFSPH:
             self._solver = DFSPHSolver(
-                self._st, cfg.viscosity_sweeps, cfg.spacing, cfg.dfsph_tolerance, cfg.dfsph_divergence_tolerance,
+                self._st, visc, cfg.spacing, cfg.dfsph_tolerance, cfg.dfsph_divergence_tolerance,
                 cfg.dfsph_min_iterations, cfg.dfsph_max_iterations,
             )  # fmt: skip
         else:
             self._solver = PCISPHSolver(
-                self._st, cfg.viscosity_sweeps, cfg.spacing, cfg.pcisph_tolerance, cfg.pcisph_min_iterations,
+                self._st, visc, cfg.spacing, cfg.pcisph_tolerance, cfg.pcisph_min_iterations,
                 cfg.pcisph_max_iterations,
             )  # fmt: skip
         _KEEP_ALIVE.extend((self._st, self._solver))

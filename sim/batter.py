@@ -65,6 +65,11 @@ class Batter:
             # half the iterations of the spiky default, for real time (the pour's RTF 1.42 -> 0.94 with
             # spiky); close pairs barely repel, so the batter packs a little denser at the cup's floor
             dfsph_gradient="poly6",
+            # three Jacobi sweeps of the implicit viscosity, for real time: the converged CG solve (8
+            # iterations at 1/120 s) cut the pour's RTF from 1.43 to 0.95; unconverged, the batter
+            # spreads further than its viscosity says (the viscous preset 25 %)
+            viscosity_solver="jacobi",
+            viscosity_max_iterations=3,
             domain_min=bc.domain_lo,
             domain_max=bc.domain_hi,
             capacity=capacity,

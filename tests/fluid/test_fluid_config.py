@@ -65,6 +65,9 @@ def test_config_defaults_and_derived_sizes():
         ("dfsph_max_iterations", 0),
         ("dfsph_gradient", "cubic"),
         ("dfsph_max_correction_speed", -1.0),
+        ("viscosity_solver", "sor"),
+        ("viscosity_tolerance", 0.0),
+        ("viscosity_max_iterations", 0),
     ],
 )
 def test_config_rejects_bad_values_naming_the_field(field, value):

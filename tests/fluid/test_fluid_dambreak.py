@@ -8,7 +8,7 @@ they stand in for the experiment's two-dimensional flow, and with the model visc
 water's) their drag stalled the thin front late (-10 % at T = 2.5, -17 % at T = 3.3).
 
 The issue asks for a mean error <= 5 % and a max <= 10 %. Measured: at 5 mm spacing (fast test)
-mean 4.5 %, max 6.9 %; at 2.5 mm spacing (slow test) mean 4.2 %, max 8.9 % (the front leads the
+mean 3.3 %, max 6.9 %; at 2.5 mm spacing (slow test) mean 4.3 %, max 7.9 % (the front leads the
 experiment early, T < 1.3, where Martin & Moyce's release is known to lag).
 """
 
