@@ -21,9 +21,9 @@ peaks at 27 % compression; a resting 8 cm column packs 3-5 % dense at the floor,
 0.6 s, and its pressure at depth reads 0.63-0.94 of hydrostatic); or the spiky kernel's (the
 default), as for the paper's pressure force (eq. 5): the rate then only approximates the summed
 density's (about twice the iterations at rest), but pairs repel at any distance (the dam break
-peaks at 4 %, the column holds its height with the pressure at depth within 10 %). Either way each solve is a Jacobi
-iteration on a symmetric system. Stable for ``dt <= cfl * 2r / v_max`` (no sound speed):
-about 20 times the WCSPH substep at the kitchen's speeds.
+peaks at 4 %, the column holds its height with the pressure at depth within 10 %). Either way
+each solve is a Jacobi iteration on a symmetric system. Stable for ``dt <= cfl * 2r / v_max`` (no
+sound speed): about 20 times the WCSPH substep at the kitchen's speeds.
 """
 
 import numpy as np
