@@ -35,9 +35,10 @@ def normalize(q: Sequence[float]) -> np.ndarray:
 
 
 def _plain(q: Sequence[float]) -> Sequence[float]:
-    """A float64 array's values as Python floats (the same numbers, several times faster to multiply
-    than the numpy scalars its elements are); anything else as it is."""
-    return q.tolist() if isinstance(q, np.ndarray) and q.dtype == np.float64 else q
+    """A float64 vector's values as Python floats (the same numbers, several times faster to multiply
+    than the numpy scalars its elements are); anything else, columns of quaternions included, as it
+    is."""
+    return q.tolist() if isinstance(q, np.ndarray) and q.dtype == np.float64 and q.ndim == 1 else q
 
 
 def _product(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, float]:
@@ -53,7 +54,8 @@ def _product(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, floa
 
 
 def multiply(a: Sequence[float], b: Sequence[float]) -> np.ndarray:
-    """Hamilton product ``a * b`` (apply b, then a) of wxyz quaternions."""
+    """Hamilton product ``a * b`` (apply b, then a) of wxyz quaternions: ``(4,)`` each, or ``(4, n)``
+    columns of components (broadcast against a ``(4,)`` one)."""
     return np.array(_product(_plain(a), _plain(b)))
 
 

@@ -60,6 +60,16 @@ def test_rotvec_slerp_and_product_match_their_numpy_formulas():
     assert np.array_equal(to_rotvec(tiny), _rotvec_numpy(tiny))
 
 
+def test_the_product_takes_columns_of_quaternions_as_the_viewer_passes_them():
+    rng = np.random.default_rng(5)
+    q = _unit(rng, 4)
+    columns = np.stack([_unit(rng, 4) for _ in range(6)], axis=1)  # (4, 6)
+    product = multiply(q, columns)
+    assert product.shape == (4, 6)
+    for j in range(6):
+        assert np.array_equal(product[:, j], multiply(q, columns[:, j]))
+
+
 def test_base_states_read_each_body_once_until_cleared(flip_kitchen):
     state = flip_kitchen.reset(0)
     c, hand = flip_kitchen.client, flip_kitchen.hand.body
