@@ -72,8 +72,7 @@ def test_good_pour_forms_a_pancake_of_the_expected_size(good_pour):
     assert formed.data["blobs"] == 1
     # Its volume is the batter's that landed (particles x particle volume), its thickness follows.
     st = kitchen.state
-    # the cup is empty but for a few drops clinging to it (how many varies with the solver's
-    # multi-threaded summation order)
+    # the cup is empty but for a few drops clinging to it
     assert st.pancake_present and st.fluid_in_cup <= 0.02 * st.fluid_total
     assert formed.data["particles"] > 0.8 * st.fluid_total
     assert kitchen.pancake.shape.volume() == pytest.approx(formed.data["volume"], rel=0.02)
@@ -113,3 +112,40 @@ def test_pouring_from_too_high_splashes_and_fails(high_pour):
     formed = [e for e in kitchen.events if e.kind is EventKind.PANCAKE_FORMED]
     wide = bool(formed) and formed[0].data["diameter"] > kitchen.config.cooking.max_diameter
     assert kitchen.state.fluid_spilled > 0 or wide  # the batter went past the griddle or spread too wide
+
+
+def test_a_pour_replayed_from_its_commands_is_the_same_pour_frame_for_frame():
+    """The same seed and command stream give the same pour: the batter's solver runs on one thread in
+    a kitchen (several threads add floats in the order they finish)."""
+    cup = KitchenConfig().cup
+    start = (cup.position[0] - 0.03, cup.position[1] - 0.11, 0.17)
+    cfg = KitchenConfig(phase=PhaseSelect.POUR, hand_start=start, hand_start_quat=tuple(CUP_GRASP_QUAT))
+    kitchen = Kitchen(cfg)
+    commands, first = [], []
+    original = kitchen.step
+
+    def record(cmd):
+        r = original(cmd)
+        commands.append(cmd)
+        first.append(
+            (*r.state.cup_pos, r.state.fluid_in_cup, r.state.fluid_on_griddle, r.state.fluid_spilled)
+        )
+        return r
+
+    kitchen.step = record
+    try:
+        play_pour(kitchen, (0.0, 0.0), 0.1, seed=3, cook_wait=0.5, tilt_time=0.6, hold=0.4)
+        del kitchen.step
+        assert max(f[4] for f in first) > 0, "some batter must reach the griddle"
+        particles = kitchen.batter.positions().copy()
+        kitchen.reset(3)
+        again = []
+        for cmd in commands:
+            r = kitchen.step(cmd)
+            again.append(
+                (*r.state.cup_pos, r.state.fluid_in_cup, r.state.fluid_on_griddle, r.state.fluid_spilled)
+            )
+        assert np.array_equal(np.array(first), np.array(again))
+        assert np.array_equal(kitchen.batter.positions(), particles)
+    finally:
+        kitchen.close()
