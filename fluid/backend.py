@@ -30,11 +30,11 @@ def requested_arch(arch: str | None = None) -> str:
     return name
 
 
-def _threads(threads: int | None) -> int | None:
+def _threads(threads: int | None) -> int:
     if threads is None:
         env = os.environ.get(ENV_THREADS)
         if not env:
-            return None
+            return 1
         try:
             threads = int(env)
         except ValueError as exc:
@@ -49,9 +49,12 @@ def init_backend(arch: str | None = None, threads: int | None = None) -> str:
 
     Args:
         arch: ``"cpu"`` or ``"cuda"``; ``None`` reads ``$PANCAKE_FLUID_ARCH`` (default ``"cpu"``).
-        threads: CPU threads for parallel loops; ``None`` reads ``$PANCAKE_FLUID_THREADS``, else all
-            cores. One thread is often faster for a few thousand particles: every parallel loop pays
-            a thread wake-up (tens of microseconds on a small VM), which dominates tiny scenes.
+        threads: CPU threads for parallel loops; ``None`` reads ``$PANCAKE_FLUID_THREADS``, else one.
+            One thread is the default because only it is deterministic: parallel loops add floats in
+            the order their threads finish, so with several the same inputs give a different flow
+            each run (a dam break's late front by several per cent). It is also often faster for a
+            few thousand particles: every parallel loop pays a thread wake-up (tens of microseconds
+            on a small VM), which dominates tiny scenes.
 
     Calling again with the same (or no) arch is a no-op. Asking for another arch after the first
     initialisation raises ``RuntimeError``, since re-initialising Taichi would destroy the data of every
@@ -66,10 +69,7 @@ def init_backend(arch: str | None = None, threads: int | None = None) -> str:
             )
         return _current
     name = requested_arch(arch)
-    extra = {}
-    nthreads = _threads(threads)
-    if nthreads is not None:
-        extra["cpu_max_num_threads"] = nthreads
+    extra = {"cpu_max_num_threads": _threads(threads)}
     if name == "cuda":
         ti.init(arch=ti.cuda, offline_cache=True, default_fp=ti.f32, log_level=ti.WARN, **extra)
         actual = ti.lang.impl.current_cfg().arch
@@ -90,5 +90,5 @@ def current_arch() -> str | None:
 
 
 def num_threads() -> int:
-    """CPU threads Taichi uses for parallel loops (the CPU backend uses all cores by default)."""
+    """CPU threads Taichi uses for parallel loops (one unless asked otherwise, see :func:`init_backend`)."""
     return int(ti.lang.impl.current_cfg().cpu_max_num_threads)

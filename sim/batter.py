@@ -16,7 +16,6 @@ removed from the fluid and counted) or in flight (the rest).
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 
@@ -48,11 +47,6 @@ class Batter:
     def __init__(self, cfg: KitchenConfig, cup: Cup):
         import fluid  # taichi is only imported when a kitchen pours
 
-        # One fluid thread unless $PANCAKE_FLUID_THREADS asks for more: parallel loops add floats in
-        # the order their threads finish, so with several threads the same seed and commands no
-        # longer give the same pour frame for frame (and the game's batter is small enough that one
-        # thread is also the fastest). A process that initialised the fluid before keeps its choice.
-        fluid.init_backend(threads=None if os.environ.get(fluid.backend.ENV_THREADS) else 1)
         bc, sc, cc = cfg.batter, cfg.scene, cfg.cup
         spacing = bc.spacing if bc.spacing > 0 else fluid.FluidConfig().spacing
         cup_points = fluid.sample_cylinder_cup(cc.radius, cc.height, spacing)

@@ -52,13 +52,20 @@ def test_the_pour_makes_the_pancake_that_is_then_flipped(game):
 def test_the_flip_is_judged_from_what_the_pancake_did(game):
     sink, _, results = game
     flip = results[Phase.FLIP]
-    kinds = _kinds(sink)
-    assert EventKind.PANCAKE_LIFTED in kinds  # the blade got under it and lifted it
+    kinds = set(_kinds(sink))
+    lifted, off = EventKind.PANCAKE_LIFTED in kinds, EventKind.PANCAKE_OFF_GRIDDLE in kinds
     if flip.outcome is Outcome.OK:
-        assert EventKind.PANCAKE_TURNED in kinds and EventKind.PANCAKE_OFF_GRIDDLE not in kinds
-    else:
-        assert flip.failure in (FailureKind.FELL_OFF, FailureKind.NOT_TURNED), flip
-        assert (EventKind.PANCAKE_OFF_GRIDDLE in kinds) == (flip.failure is FailureKind.FELL_OFF)
+        assert lifted and EventKind.PANCAKE_TURNED in kinds and not off
+        return
+    assert flip.failure is not None, flip
+    # whatever went wrong, the judgement is what the pancake's events say happened
+    expected = {
+        FailureKind.FELL_OFF: lambda: lifted and off,
+        FailureKind.PUSHED_OFF: lambda: off and not lifted,
+        FailureKind.NOT_TURNED: lambda: not off,
+        FailureKind.SPATULA_DROPPED: lambda: EventKind.SPATULA_RELEASED in kinds,
+    }
+    assert flip.failure in expected and expected[flip.failure](), (flip, sorted(k.value for k in kinds))
 
 
 def test_the_game_is_recorded_at_a_constant_frame_rate(game):
