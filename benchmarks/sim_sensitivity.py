@@ -29,13 +29,8 @@ def play(kitchen: Kitchen, seed: int, commands: list[Command]) -> tuple[str, int
     """Replay ``commands`` from a reset of ``seed``; the judged flip (``ok`` or the failure kind) and
     the index of the first command at which the spatula was held (None if never)."""
     kitchen.reset(seed)
-    held_at = None
-    for i, command in enumerate(commands):
-        result = kitchen.step(command)
-        if held_at is None and result.state.held is HeldObject.SPATULA:
-            held_at = i
-        if result.done:
-            break
+    results = kitchen.run(commands)
+    held_at = next((i for i, r in enumerate(results) if r.state.held is HeldObject.SPATULA), None)
     if not kitchen.done:
         kitchen.hold(1.0)
     (judged,) = kitchen.judge()
@@ -43,6 +38,7 @@ def play(kitchen: Kitchen, seed: int, commands: list[Command]) -> tuple[str, int
 
 
 def shifted(command: Command, dy: float) -> Command:
+    """``command`` with its target moved ``dy`` m along y."""
     x, y, z = command.position
     return Command((x, y + dy, z), command.quat, command.grip, command.fingers)
 

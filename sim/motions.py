@@ -188,7 +188,8 @@ def flip_keys(
     t_slide = (x1 - x0) / slide_speed
     # Lift with the blade level, shifted sideways by ``shift`` m against the throw of the roll.
     lift_x = x1 + 0.5 * sp.blade_length - 0.9 * pancake_radius
-    lift_centre, lift_q = handle_at_edge(np.array([lift_x, py + shift, lift]), 0.0)
+    lift_edge = np.array([lift_x, py + shift, lift])
+    lift_centre, lift_q = handle_at_edge(lift_edge, 0.0)
     up = hand(lift_centre, lift_q)
     # The turn: half a roll about the handle's own axis (a wrist roll). The palm swings round the
     # handle (on a straight line the handle would swing out by the palm's distance from it and
@@ -196,9 +197,8 @@ def flip_keys(
     # handle rises to the hand, so a roll about it leaves the blade pitched edge-down, and a low
     # lift would strike the griddle with the edge.
     turned_q = multiply(lift_q, from_axis_angle((1, 0, 0), math.pi * 0.999))
-    edge = np.array([lift_x, py + shift, lift])
-    turned_edge = lift_centre + rotate(multiply(turned_q, conjugate(lift_q)), edge - lift_centre)
-    rise = max(0.0, edge[2] - turned_edge[2])
+    turned_edge = lift_centre + rotate(multiply(turned_q, conjugate(lift_q)), lift_edge - lift_centre)
+    rise = max(0.0, lift_edge[2] - turned_edge[2])
     turned = hand(lift_centre + np.array([0.0, 0.0, rise]), turned_q)
     roll = {"pivot": tuple(lift_centre)}
     keys = [

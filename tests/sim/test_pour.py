@@ -21,13 +21,16 @@ if not hasattr(fluid, "FluidWorld"):
 pytestmark = pytest.mark.slow
 
 
-def pour(spot, height, cook_wait):
-    # The hand starts behind the cup, already turned to take it (less batter time to simulate).
+def pour_config() -> KitchenConfig:
+    """A pour whose hand starts behind the cup, already turned to take it (less batter time to
+    simulate)."""
     cup = KitchenConfig().cup
     start = (cup.position[0] - 0.03, cup.position[1] - 0.11, 0.17)
-    kitchen = Kitchen(
-        KitchenConfig(phase=PhaseSelect.POUR, hand_start=start, hand_start_quat=tuple(CUP_GRASP_QUAT))
-    )
+    return KitchenConfig(phase=PhaseSelect.POUR, hand_start=start, hand_start_quat=tuple(CUP_GRASP_QUAT))
+
+
+def pour(spot, height, cook_wait):
+    kitchen = Kitchen(pour_config())
     loads = []
     original = kitchen.step
 
@@ -115,21 +118,19 @@ def test_pouring_from_too_high_splashes_and_fails(high_pour):
 
 
 def test_a_pour_replayed_from_its_commands_is_the_same_pour_frame_for_frame():
-    """The same seed and command stream give the same pour: the batter's solver runs on one thread in
-    a kitchen (several threads add floats in the order they finish)."""
-    cup = KitchenConfig().cup
-    start = (cup.position[0] - 0.03, cup.position[1] - 0.11, 0.17)
-    cfg = KitchenConfig(phase=PhaseSelect.POUR, hand_start=start, hand_start_quat=tuple(CUP_GRASP_QUAT))
-    kitchen = Kitchen(cfg)
+    """The same seed and command stream give the same pour: the fluid runs on one thread unless told
+    otherwise (several threads add floats in the order they finish)."""
+    kitchen = Kitchen(pour_config())
     commands, first = [], []
     original = kitchen.step
+
+    def reading(state):
+        return (*state.cup_pos, state.fluid_in_cup, state.fluid_on_griddle, state.fluid_spilled)
 
     def record(cmd):
         r = original(cmd)
         commands.append(cmd)
-        first.append(
-            (*r.state.cup_pos, r.state.fluid_in_cup, r.state.fluid_on_griddle, r.state.fluid_spilled)
-        )
+        first.append(reading(r.state))
         return r
 
     kitchen.step = record
@@ -139,12 +140,7 @@ def test_a_pour_replayed_from_its_commands_is_the_same_pour_frame_for_frame():
         assert max(f[4] for f in first) > 0, "some batter must reach the griddle"
         particles = kitchen.batter.positions().copy()
         kitchen.reset(3)
-        again = []
-        for cmd in commands:
-            r = kitchen.step(cmd)
-            again.append(
-                (*r.state.cup_pos, r.state.fluid_in_cup, r.state.fluid_on_griddle, r.state.fluid_spilled)
-            )
+        again = [reading(r.state) for r in kitchen.run(commands)]
         assert np.array_equal(np.array(first), np.array(again))
         assert np.array_equal(kitchen.batter.positions(), particles)
     finally:
