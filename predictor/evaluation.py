@@ -10,7 +10,8 @@ segment (the ROC curve sweeps the threshold over it). Metrics (failure is the po
   accuracy, balanced accuracy, failure precision / recall / F1, the false-alarm rate on successes;
 * ROC AUC of the episode scores (pooled over folds; each fold's scores are in the same units);
 * lead time of the detected failures: ``(failure frame - detection frame) / rate`` s, positive when
-  the alarm came before the failure event; earliness: the fraction of the segment elapsed at the alarm.
+  the alarm came before the failure event; earliness: the fraction of the segment elapsed at the alarm;
+* per failure kind (spilled, fell off, ...): how many segments, the recall and the median lead time.
 """
 
 from __future__ import annotations
@@ -35,8 +36,9 @@ PAPER_TABLE_I = np.array([[20, 6], [7, 12]])
 class MethodResult:
     """Per-segment results of one method over all outer folds (arrays of shape ``(n_segments,)``).
 
-    ``trigger_frame`` and ``failure_frame`` are -1 where there is none; ``scores`` keeps each
-    segment's per-frame scores (None for methods without them).
+    ``trigger_frame`` and ``failure_frame`` are -1 where there is none; ``failure_kind`` is the
+    judged failure's name (``""`` for successes); ``scores`` keeps each segment's per-frame scores
+    (None for methods without them).
     """
 
     name: str
@@ -49,6 +51,7 @@ class MethodResult:
     n_frames: np.ndarray
     rate_hz: float
     fold: np.ndarray
+    failure_kind: np.ndarray | None = None
     scores: list[np.ndarray] | None = None
     thresholds: list[float] = field(default_factory=list)
 
@@ -69,6 +72,16 @@ def metrics(result: MethodResult) -> dict:
     known = detected & (result.failure_frame >= 0)
     lead = (result.failure_frame[known] - result.trigger_frame[known]) / result.rate_hz
     earliness = result.trigger_frame[detected] / result.n_frames[detected]
+    by_kind = {}
+    if result.failure_kind is not None:
+        for kind in sorted(set(result.failure_kind[y].tolist())):
+            of_kind = y & (result.failure_kind == kind)
+            kind_lead = (result.failure_frame - result.trigger_frame)[of_kind & known] / result.rate_hz
+            by_kind[kind or "unknown"] = {
+                "n": int(of_kind.sum()),
+                "recall": float((of_kind & p).sum() / of_kind.sum()),
+                "median_lead_time_s": float(np.median(kind_lead)) if kind_lead.size else float("nan"),
+            }
     return {
         "confusion": [[tn, fp], [fn, tp]],
         "n_segments": len(y),
@@ -83,6 +96,7 @@ def metrics(result: MethodResult) -> dict:
         "median_lead_time_s": float(np.median(lead)) if lead.size else float("nan"),
         "detected_before_failure": float((lead > 0).mean()) if lead.size else float("nan"),
         "median_earliness": float(np.median(earliness)) if earliness.size else float("nan"),
+        "by_failure_kind": by_kind,
     }
 
 
@@ -102,6 +116,7 @@ def _empty(name: str, segments: Sequence[SegmentRecord], folds) -> MethodResult:
         n_frames=np.array([s.n_frames for s in segments]),
         rate_hz=segments[0].rate_hz,
         fold=fold,
+        failure_kind=np.array(["" if s.failure is None else s.failure.value for s in segments], dtype=object),
         scores=[np.zeros(0)] * n,
     )
 

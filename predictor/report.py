@@ -49,6 +49,31 @@ def table_i(confusion: Sequence[Sequence[int]]) -> str:
     return "\n".join(lines)
 
 
+def by_failure_kind(all_metrics: dict[str, dict]) -> list[str]:
+    """Markdown lines of the per-failure-kind table: segments, then each method's recall and median
+    lead time (empty when the segments carry no failure kinds)."""
+    kinds = all_metrics["hmm_detector"]["by_failure_kind"]
+    if not kinds:
+        return []
+    names = list(all_metrics)
+    lines = [
+        "## By failure kind",
+        "",
+        "Recall / median lead time of each method on the failed segments of each kind.",
+        "",
+        "| failure | segments | " + " | ".join(METHOD_TITLES.get(n, n).split(",")[0] for n in names) + " |",
+        "|---|---:|" + "---:|" * len(names),
+    ]
+    for kind, row in kinds.items():
+        cells = []
+        for name in names:
+            k = all_metrics[name]["by_failure_kind"].get(kind, {})
+            cells.append(f"{_pct(k.get('recall'))} / {_num(k.get('median_lead_time_s'), ' s')}")
+        lines.append(f"| {kind} | {row['n']} | " + " | ".join(cells) + " |")
+    lines.append("")
+    return lines
+
+
 def write_report(
     evaluation: Evaluation,
     segments: Sequence[SegmentRecord],
@@ -132,6 +157,7 @@ def write_report(
         "Lead time: seconds from the alarm to the failure event (positive = before it); earliness: fraction "
         "of the segment elapsed at the alarm. The oracle reads `meta.player_params` and has no lead time.",
         "",
+        *by_failure_kind(all_metrics),
         "## The model trained on all segments",
         "",
     ]

@@ -31,6 +31,7 @@ def test_metrics_on_a_known_result():
         n_frames=np.array([100] * 6),
         rate_hz=60.0,
         fold=np.zeros(6, int),
+        failure_kind=np.array(["", "", "", "fell_off", "fell_off", "pushed_off"], dtype=object),
     )
     m = metrics(res)
     assert m["confusion"] == [[2, 1], [1, 2]]
@@ -41,6 +42,9 @@ def test_metrics_on_a_known_result():
     assert m["roc_auc"] == pytest.approx(8 / 9)
     assert m["lead_time_s"] == pytest.approx([1.0, 0.0])
     assert m["median_earliness"] == pytest.approx(0.45)
+    assert m["by_failure_kind"]["fell_off"] == {"n": 2, "recall": 1.0, "median_lead_time_s": 0.5}
+    assert m["by_failure_kind"]["pushed_off"]["recall"] == 0.0
+    assert np.isnan(m["by_failure_kind"]["pushed_off"]["median_lead_time_s"])
 
 
 def test_table_i_prints_ours_next_to_the_papers():
@@ -67,6 +71,7 @@ def test_cross_validation_and_report(flip_segments, tmp_path):
     path = write_report(ev, flip_segments, full, tmp_path / "report", "synthetic")
     text = path.read_text()
     assert "| success |" in text and "| 20 | 6 |" in text and "71.1 %" in text
+    assert "## By failure kind" in text
     for name in ("confusion.png", "roc.png", "lead_time.png", "fig4_states.png", "fig5_trajectory.png"):
         assert (tmp_path / "report" / name).stat().st_size > 1000, name
 
