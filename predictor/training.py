@@ -118,8 +118,10 @@ class OutcomePredictor(BaseEstimator):
         state needs to be a candidate (the set is chosen by inner grouped CV).
     gamma_floor : failure frames with a smaller posterior of the state are left out.
     use_hmm : False gives the baseline without alignment: detectors on all failure frames, no time prior.
-    false_alarm_budget : the threshold is the best inner-CV balanced accuracy among those that alarm
-        on at most this fraction of the successes (None: no bound).
+    false_alarm_budget : the states, anchor and sigma are chosen as without a bound; the threshold is
+        then the best inner-CV balanced accuracy among those that alarm on at most this fraction of
+        the successes (None: no bound). Choosing the structure under the bound would favour models
+        that merely score the successes low, not those that rank failures above them.
     vote : ``"hard"`` (0/1, the paper's) or ``"soft"`` (failure probability) per detector.
     anchors, sigma_factors : the grid for the time prior (sigma = factor x mean state duration).
     cv_splits : grouped folds for every inner choice. frame_stride : keep every n-th training frame.
@@ -333,7 +335,8 @@ class OutcomePredictor(BaseEstimator):
         """Choose the states, anchor, sigma and threshold with the best inner-CV balanced accuracy
         of eq. 10 on the out-of-fold votes; returns the indices of the chosen detectors (units).
 
-        The first best wins: smaller state sets and the grid's earlier entries on ties."""
+        The first best wins: smaller state sets and the grid's earlier entries on ties. A
+        ``false_alarm_budget`` bounds only the chosen configuration's threshold (see the class)."""
         grid = []
         if self.hmm_ is None:
             priors = [(None, 1.0)]
@@ -352,7 +355,7 @@ class OutcomePredictor(BaseEstimator):
                         for v in oof_votes
                     ]
                 )
-                th, bal = best_threshold(maxima, failed, self.false_alarm_budget)
+                th, bal = best_threshold(maxima, failed)
                 grid.append(
                     {
                         "states": [None if s is None else int(s) for s in subset],
@@ -363,9 +366,13 @@ class OutcomePredictor(BaseEstimator):
                     }
                 )
                 if best is None or bal > best[4]:
-                    best = (cols, anchor, sigma, th, bal)
+                    best = (cols, anchor, sigma, th, bal, maxima)
         self.cv_grid_ = grid
-        cols, self.anchor_, self.sigma_, self.threshold_, self.cv_balanced_accuracy_ = best
+        cols, self.anchor_, self.sigma_, self.threshold_, self.cv_balanced_accuracy_, maxima = best
+        if self.false_alarm_budget is not None:
+            self.threshold_, self.cv_balanced_accuracy_ = best_threshold(
+                maxima, failed, self.false_alarm_budget
+            )
         return cols
 
     def _anchor_times(self, anchor: str | None, states: Sequence[int | None]) -> np.ndarray:

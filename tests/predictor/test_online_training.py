@@ -148,6 +148,22 @@ def test_a_false_alarm_budget_trades_recall_for_fewer_alarms_on_successes():
         OutcomePredictor(false_alarm_budget=1.5).fit([])
 
 
+def test_a_false_alarm_budget_moves_only_the_threshold(fitted, flip_segments):
+    """The budget bounds the chosen model's threshold; the states, anchor, sigma and detectors are
+    the ones chosen without it, so the scores (and their ranking) stay the same."""
+    bounded = OutcomePredictor(**SMALL_PARAMS, false_alarm_budget=0.0).fit(flip_segments)
+    assert (bounded.states_, bounded.anchor_, bounded.sigma_) == (
+        fitted.states_,
+        fitted.anchor_,
+        fitted.sigma_,
+    )
+    np.testing.assert_array_equal(bounded.acc_, fitted.acc_)
+    seg = flip_segments[0]
+    np.testing.assert_array_equal(bounded.score(seg), fitted.score(seg))
+    assert bounded.threshold_ >= fitted.threshold_
+    assert bounded.cv_balanced_accuracy_ <= fitted.cv_balanced_accuracy_
+
+
 def test_failures_teach_only_their_frames_before_the_failure_event(fitted, flip_segments):
     """The fitted model's separability counts a failed segment in a state only when Viterbi put one
     of its frames before the failure event there; learning from every frame counts more."""
