@@ -12,11 +12,14 @@ this script finds it with ``ldconfig -p`` and sets LD_PRELOAD for its worker. It
 Akinci 2012 particles sampled from a box mesh written here (absolute paths).
 
 Reported: wall seconds per simulated second, particle-steps per second (particles x substeps / wall
-second), max density error (max over particles of rho/rho0 - 1, at five sample times), threads.
-The iterative solvers (PCISPH, DFSPH, both codes) run at each ``--tolerances`` value (mean relative
-density error a solve leaves: ours ``*_tolerance``, SPlisHSPlasH ``maxError`` in per cent), and the
-ratio is given at equal accuracy: the fastest run of each code whose max density error is within a
-bar (1, 2, 3 %), so a fast but compressed run never counts against an accurate one.
+second), two density errors, each the largest of five sample times: the max error (max over
+particles of rho/rho0 - 1) and the mean compression (mean over particles of max(rho/rho0 - 1, 0),
+the average density error SPlisHSPlasH's ``maxError`` bounds and the SPH literature reports), and
+the threads. The iterative solvers (PCISPH, DFSPH, both codes) run at each ``--tolerances`` value
+(mean relative density error a solve leaves: ours ``*_tolerance``, SPlisHSPlasH ``maxError`` in per
+cent), and the ratio is given at equal accuracy: the fastest run of each code whose error is within a
+bar (max error 1, 2, 3 %; mean compression 1, 0.1 %), so a fast but compressed run never counts
+against an accurate one.
 Timings on a shared machine are noisy: rerun before trusting a ratio. Not a test.
 """
 
@@ -38,7 +41,8 @@ CUBE = 1.0  # [m]
 RHO0 = 1000.0
 VISCOSITY = 0.5  # ours: mu of eq. (6) [Pa s]; SPlisHSPlasH: its standard viscosity 0.01
 SPLASH_METHODS = {"WCSPH": 0, "PCISPH": 1, "DFSPH": 4}
-EQUAL_ACCURACY_BARS = (0.01, 0.02, 0.03)  # max density errors the ratio is given at [1]
+EQUAL_ACCURACY_BARS = {"max_err": (0.01, 0.02, 0.03), "mean_err": (0.01, 0.001)}  # [1]
+ERROR_NAMES = {"max_err": "max density error", "mean_err": "mean compression"}
 
 
 def radius_for(n: int) -> float:
@@ -81,7 +85,7 @@ def worker_ours(solver: str, n: int, t_end: float, tol: float) -> dict:
     count = w.emit_box((0.0, 0.0, 0.0), (CUBE, CUBE, CUBE))
     w.step(1e-5, substeps=1)  # compile outside the timing
     samples = np.linspace(0, t_end, 6)[1:]
-    wall, substeps, t, errs = 0.0, 0, 0.0, []
+    wall, substeps, t, errs, means = 0.0, 0, 0.0, [], []
     for ts in samples:
         while t < ts - 1e-9:
             dt = min(1 / 120, ts - t)
@@ -90,13 +94,16 @@ def worker_ours(solver: str, n: int, t_end: float, tol: float) -> dict:
             wall += time.perf_counter() - t0
             substeps += info.substeps
             t += dt
-        errs.append(float(w.densities().max() / RHO0 - 1.0))
+        rel = w.densities() / RHO0 - 1.0
+        errs.append(float(rel.max()))
+        means.append(float(np.maximum(rel, 0.0).mean()))
     return {
         "n": count,
         "sim": t,
         "wall": wall,
         "substeps": substeps,
         "max_err": max(errs),
+        "mean_err": max(means),
         "threads": fluid.backend.num_threads(),
     }
 
@@ -152,7 +159,10 @@ def worker_splash(method: str, n: int, t_end: float, tol: float) -> dict:
                 "mapResolution": [20, 20, 20],
             }
         ],
-        "FluidBlocks": [{"denseMode": 0, "start": [0.0, 0.0, 0.0], "end": [CUBE, CUBE, CUBE]}],
+        # SPlisHSPlasH fills a block with one spacing fewer per axis than ours fills the same cube
+        # (its count is about round(length / spacing) - 1: 12^3 against 13^3 at 2k); one spacing more,
+        # far from a rounding tie, gives both codes the same 2197, 10648 and 50653 particles.
+        "FluidBlocks": [{"denseMode": 0, "start": [0.0, 0.0, 0.0], "end": [CUBE + 2.0 * r] * 3}],
     }
     scene_file = os.path.join(tmp, "dambreak.json")
     with open(scene_file, "w") as f:
@@ -160,7 +170,7 @@ def worker_splash(method: str, n: int, t_end: float, tol: float) -> dict:
     base = sph.Exec.SimulatorBase()
     base.init(useGui=False, outputDir=tmp, sceneFile=scene_file)
     samples = list(np.linspace(0, t_end, 6)[1:])
-    state = {"steps": 0, "sampling": 0.0, "errs": [], "start": 0.0}
+    state = {"steps": 0, "sampling": 0.0, "errs": [], "means": [], "start": 0.0}
 
     def on_step() -> None:  # called by SPlisHSPlasH after every time step
         state["steps"] += 1
@@ -170,14 +180,16 @@ def worker_splash(method: str, n: int, t_end: float, tol: float) -> dict:
             samples.pop(0)
             model = sph.Simulation.getCurrent().getFluidModel(0)
             count = model.numActiveParticles()
-            rho = np.array([model.getDensity(i) for i in range(count)])
-            state["errs"].append(float(rho.max() / RHO0 - 1.0))
+            rel = np.array([model.getDensity(i) for i in range(count)]) / RHO0 - 1.0
+            state["errs"].append(float(rel.max()))
+            state["means"].append(float(np.maximum(rel, 0.0).mean()))
             state["sampling"] += time.perf_counter() - t0
             if not samples:  # done: report now, SPlisHSPlasH 2.19 crashes in its own cleanup
                 wall = time.perf_counter() - state["start"] - state["sampling"]
                 threads = int(os.environ.get("OMP_NUM_THREADS", os.cpu_count() or 1))
                 res = {"n": count, "sim": t, "wall": wall, "substeps": state["steps"],
-                       "max_err": max(state["errs"]), "threads": threads}  # fmt: skip
+                       "max_err": max(state["errs"]), "mean_err": max(state["means"]),
+                       "threads": threads}  # fmt: skip
                 print(json.dumps(res), flush=True)
                 os._exit(0)
 
@@ -281,7 +293,7 @@ def _row(name: str, res: dict) -> str:
     psteps = res["n"] * res["substeps"] / res["wall"]
     return (
         f"| {name:<22} | {res['n']:>6} | {s_per_s:>10.2f} | {psteps:>12.3g} | {100 * res['max_err']:>8.2f} % |"
-        f" {res['threads']:>3} | {res['load']:>4.1f} |"
+        f" {100 * res['mean_err']:>8.3f} % | {res['threads']:>3} | {res['load']:>4.1f} |"
     )
 
 
@@ -305,19 +317,19 @@ def _size_runs(n: int, t_end: float, tolerances: list[float], threads: int, prel
 
 
 def _equal_accuracy(results: dict, n: int, t_end: float) -> list[str]:
-    """Ratio lines ours / SPlisHSPlasH of the fastest runs within each max-density-error bar."""
+    """Ratio lines ours / SPlisHSPlasH of the fastest runs within each density-error bar."""
     lines = []
-    for bar in EQUAL_ACCURACY_BARS:
+    for key, bar in ((key, bar) for key, bars in EQUAL_ACCURACY_BARS.items() for bar in bars):
         best = {}
         for code in ("ours", "SPlisH"):
             fits = {
                 k: v["wall"] / v["sim"]
                 for k, v in results.items()
-                if k.startswith(code) and "error" not in v and v["max_err"] <= bar
+                if k.startswith(code) and "error" not in v and v[key] <= bar
             }
             best[code] = min(fits.items(), key=lambda kv: kv[1]) if fits else None
         o, t = best["ours"], best["SPlisH"]
-        head = f"| n~{n}, max density error <= {100 * bar:g} %:"
+        head = f"| n~{n}, {ERROR_NAMES[key]} <= {100 * bar:g} %:"
         if o and t:
             lines.append(f"{head} {o[0]} / {t[0]} = {o[1] / t[1]:.2f} (wall s per simulated s, {t_end} s) |")
         else:
@@ -354,10 +366,12 @@ def main() -> None:
     print(f"# dam break, 1 m cube in a {BOX[0]} x {BOX[1]} x {BOX[2]} m box; threads {a.threads}")
     print(f"# machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start (shared)")
     print(
-        "| solver                 |      n | wall s / s | particle-steps/s | max density err | thr | load |"
+        "| solver                 |      n | wall s / s | particle-steps/s | max density err | mean compr. |"
+        " thr | load |"
     )
     print(
-        "|------------------------|--------|------------|------------------|-----------------|-----|------|"
+        "|------------------------|--------|------------|------------------|-----------------|-------------|"
+        "-----|------|"
     )
     for n in a.sizes:
         t_end = sim_window(n)
