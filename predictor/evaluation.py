@@ -8,7 +8,10 @@ segment (the ROC curve sweeps the threshold over it). Metrics (failure is the po
 
 * the confusion matrix ``[[ok->ok, ok->fail], [fail->ok, fail->fail]]`` (the paper's Table I),
   accuracy, balanced accuracy, failure precision / recall / F1, the false-alarm rate on successes;
-* ROC AUC of the episode scores (pooled over folds; each fold's scores are in the same units);
+* ROC AUC of the episode scores pooled over folds, each relative to its fold's threshold
+  (:meth:`MethodResult.pooled_scores`): eq. 10's scores scale with each fold's sigma, so raw scores of
+  different folds are not comparable, while a score's ratio to its fold's threshold is (the curve then
+  sweeps one factor on every fold's threshold);
 * lead time of the detected failures: ``(failure frame - detection frame) / rate`` s, positive when
   the alarm came before the failure event; earliness: the fraction of the segment elapsed at the alarm;
 * per failure kind (spilled, fell off, ...): how many segments, the recall and the median lead time.
@@ -38,7 +41,10 @@ class MethodResult:
 
     ``trigger_frame`` and ``failure_frame`` are -1 where there is none; ``failure_kind`` is the
     judged failure's name (``""`` for successes); ``scores`` keeps each segment's per-frame scores
-    (None for methods without them).
+    (None for methods without them). ``threshold_relation`` says how a score compares across folds:
+    ``"ratio"`` (non-negative scores whose scale differs per fold: eq. 10), ``"offset"`` (scores in
+    shared units with a per-fold threshold: nats per frame), ``"absolute"`` (probabilities, one
+    threshold for all).
     """
 
     name: str
@@ -54,6 +60,18 @@ class MethodResult:
     failure_kind: np.ndarray | None = None
     scores: list[np.ndarray] | None = None
     thresholds: list[float] = field(default_factory=list)
+    threshold_relation: str = "absolute"
+
+    def pooled_scores(self) -> np.ndarray:
+        """Episode scores ``(n_segments,)`` comparable across folds: each relative to its fold's
+        threshold (``> 1`` or ``> 0`` alarms), or as they are for ``"absolute"`` ones."""
+        scores = np.nan_to_num(self.episode_score, nan=0.0, posinf=1e300, neginf=-1e300)
+        if self.threshold_relation == "absolute":
+            return scores
+        th = np.asarray(self.thresholds, dtype=np.float64)[self.fold]
+        if self.threshold_relation == "ratio":
+            return scores / np.maximum(th, 1e-300)
+        return scores - th
 
 
 def metrics(result: MethodResult) -> dict:
@@ -66,8 +84,7 @@ def metrics(result: MethodResult) -> dict:
     tnr = tn / n_ok if n_ok else float("nan")
     precision = tp / (tp + fp) if tp + fp else float("nan")
     f1 = 2 * precision * recall / (precision + recall) if tp else 0.0
-    scores = np.nan_to_num(result.episode_score, nan=0.0, posinf=1e300, neginf=-1e300)
-    auc = float(roc_auc_score(y, scores)) if 0 < n_fail < len(y) else float("nan")
+    auc = float(roc_auc_score(y, result.pooled_scores())) if 0 < n_fail < len(y) else float("nan")
     detected = y & p & (result.trigger_frame >= 0)
     known = detected & (result.failure_frame >= 0)
     lead = (result.failure_frame[known] - result.trigger_frame[known]) / result.rate_hz
@@ -164,6 +181,11 @@ def cross_validate(
     folds = group_folds(groups, n_splits)
     names = ["hmm_detector"] + (["no_hmm", "prefix_loglik", "oracle"] if baselines else [])
     results = {name: _empty(name, segments, folds) for name in names}
+    for name in ("hmm_detector", "no_hmm"):
+        if name in results:
+            results[name].threshold_relation = "ratio"
+    if "prefix_loglik" in results:
+        results["prefix_loglik"].threshold_relation = "offset"
     notes: list[str] = []
     for k, (train, test) in enumerate(folds):
         train_segs = [segments[i] for i in train]

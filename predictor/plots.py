@@ -86,7 +86,7 @@ def plot_roc(results: Sequence[MethodResult], path: Path) -> Path:
         y = res.y_true.astype(int)
         if y.min() == y.max():
             continue
-        fpr, tpr, _ = roc_curve(y, np.nan_to_num(res.episode_score, posinf=1e300, neginf=-1e300))
+        fpr, tpr, _ = roc_curve(y, res.pooled_scores())
         ax.plot(fpr, tpr, label=res.name)
     ax.plot([0, 1], [0, 1], color="grey", linestyle=":")
     ax.set_xlabel("false-alarm rate (successes)")

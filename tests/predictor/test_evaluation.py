@@ -47,6 +47,30 @@ def test_metrics_on_a_known_result():
     assert np.isnan(m["by_failure_kind"]["pushed_off"]["median_lead_time_s"])
 
 
+def test_roc_auc_pools_the_folds_relative_to_their_thresholds():
+    """Eq. 10's scores of a fold with a ten times narrower sigma are ten times larger: pooled raw,
+    they would rank that fold's successes above the other fold's failures."""
+    res = MethodResult(
+        name="m",
+        episode_ids=list("abcd"),
+        y_true=np.array([0, 1, 0, 1], bool),
+        y_pred=np.array([0, 1, 0, 1], bool),
+        episode_score=np.array([0.5, 2.0, 5.0, 20.0]),
+        trigger_frame=np.array([-1, 10, -1, 10]),
+        failure_frame=np.array([-1, 20, -1, 20]),
+        n_frames=np.array([100] * 4),
+        rate_hz=60.0,
+        fold=np.array([0, 0, 1, 1]),
+        thresholds=[1.0, 10.0],
+    )
+    assert metrics(res)["roc_auc"] == pytest.approx(0.75)  # "absolute": raw scores
+    res.threshold_relation = "ratio"
+    np.testing.assert_allclose(res.pooled_scores(), [0.5, 2.0, 0.5, 2.0])
+    assert metrics(res)["roc_auc"] == 1.0
+    res.threshold_relation = "offset"
+    np.testing.assert_allclose(res.pooled_scores(), [-0.5, 1.0, -5.0, 10.0])
+
+
 def test_table_i_prints_ours_next_to_the_papers():
     text = table_i([[20, 6], [7, 12]])
     assert "| success | 20 | 6 | 20 | 6 |" in text and "| fail | 7 | 12 | 7 | 12 |" in text
