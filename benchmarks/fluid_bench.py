@@ -6,13 +6,14 @@
 
 Dam break: a 1 m water cube in the corner of a 4 x 3 x 1.5 m box, no surface tension. Each run is a
 fresh process (Taichi initialises once per process; SPlisHSPlasH keeps global state), timed over
-the same simulated window per size. SPlisHSPlasH (PyPI ``pysplishsplash``, install with
+the same simulated window per size. Both codes take the substeps their CFL rule allows, up to 5 ms;
+``--frame-dt 0.00417`` steps ours in the kitchen's 1/240 s frames instead. SPlisHSPlasH (PyPI ``pysplishsplash``, install with
 ``pip install -e .[bench]``) needs the system's libGLdispatch.so.0 preloaded to import headless;
 this script finds it with ``ldconfig -p`` and sets LD_PRELOAD for its worker. Its boundaries are
 Akinci 2012 particles sampled from a box mesh written here (absolute paths).
 
 Reported: wall seconds per simulated second, particle-steps per second (particles x substeps / wall
-second), two density errors, each the largest of five sample times: the max error (max over
+second), the substeps taken, two density errors, each the largest of five sample times: the max error (max over
 particles of rho/rho0 - 1) and the mean compression (mean over particles of max(rho/rho0 - 1, 0),
 the average density error SPlisHSPlasH's ``maxError`` bounds and the SPH literature reports), and
 the threads. The iterative solvers (PCISPH, DFSPH, both codes) run at each ``--tolerances`` value
@@ -56,7 +57,7 @@ def sim_window(n: int) -> float:
 
 
 # ---------------------------------------------------------------- workers (one process each)
-def worker_ours(solver: str, n: int, t_end: float, tol: float) -> dict:
+def worker_ours(solver: str, n: int, t_end: float, tol: float, frame_dt: float = 0.0) -> dict:
     import fluid
     from fluid import FluidConfig, FluidWorld, SolverKind, presets
 
@@ -87,8 +88,11 @@ def worker_ours(solver: str, n: int, t_end: float, tol: float) -> dict:
     samples = np.linspace(0, t_end, 6)[1:]
     wall, substeps, t, errs, means = 0.0, 0, 0.0, [], []
     for ts in samples:
+        # By default one step per sample window: the CFL rule picks the substeps (up to max_dt), as
+        # SPlisHSPlasH runs free. Frames of frame_dt (the kitchen's 1/240 s) cut each frame into
+        # equal substeps, shorter than the rule allows.
         while t < ts - 1e-9:
-            dt = min(1 / 120, ts - t)
+            dt = min(frame_dt, ts - t) if frame_dt > 0 else ts - t
             t0 = time.perf_counter()
             info = w.step(dt)
             wall += time.perf_counter() - t0
@@ -293,26 +297,38 @@ def _row(name: str, res: dict) -> str:
     psteps = res["n"] * res["substeps"] / res["wall"]
     return (
         f"| {name:<22} | {res['n']:>6} | {s_per_s:>10.2f} | {psteps:>12.3g} | {100 * res['max_err']:>8.2f} % |"
-        f" {100 * res['mean_err']:>8.3f} % | {res['threads']:>3} | {res['load']:>4.1f} |"
+        f" {100 * res['mean_err']:>8.3f} % | {res['substeps']:>8} | {res['threads']:>3} | {res['load']:>4.1f} |"
     )
 
 
-def _runs_of(code: str, n: int, t_end: float, tolerances: list[float], threads: int, preload: str | None):
-    """(row name, worker result) of one code's solvers; the iterative ones at every tolerance."""
+def _runs_of(
+    code: str,
+    n: int,
+    t_end: float,
+    tolerances: list[float],
+    threads: int,
+    preload: str | None,
+    frame_dt: float,
+):
+    """(row name, worker result) of one code's solvers; the iterative ones at every tolerance
+    (``frame_dt``: ours steps in frames of that length [s], 0 = free; SPlisHSPlasH always runs free)."""
     solvers = ("wcsph", "pcisph", "dfsph") if code == "ours" else tuple(SPLASH_METHODS)
     for solver in solvers:
         iterative = solver.lower() != "wcsph"
         for tol in tolerances if iterative else tolerances[:1]:
             label = "ours" if code == "ours" else "SPlisHSPlasH"
             name = f"{label} {solver.upper()}" + (f" {100 * tol:g} %" if iterative else "")
-            yield name, _run([code, solver, str(n), str(t_end), str(tol)], threads, preload)
+            frame = [str(frame_dt)] if code == "ours" else []
+            yield name, _run([code, solver, str(n), str(t_end), str(tol), *frame], threads, preload)
 
 
-def _size_runs(n: int, t_end: float, tolerances: list[float], threads: int, preload: str | None) -> dict:
+def _size_runs(
+    n: int, t_end: float, tolerances: list[float], threads: int, preload: str | None, frame_dt: float
+) -> dict:
     """Every run at one size: ours always, SPlisHSPlasH when its library can be preloaded."""
-    results = dict(_runs_of("ours", n, t_end, tolerances, threads, None))
+    results = dict(_runs_of("ours", n, t_end, tolerances, threads, None, frame_dt))
     if preload is not None:
-        results.update(_runs_of("splash", n, t_end, tolerances, threads, preload))
+        results.update(_runs_of("splash", n, t_end, tolerances, threads, preload, frame_dt))
     return results
 
 
@@ -346,6 +362,10 @@ def main() -> None:
         "--tolerances", type=float, nargs="+", default=[0.001, 0.0003, 0.0001],
         help="mean relative density errors the iterative solvers (both codes) run at",
     )  # fmt: skip
+    ap.add_argument(
+        "--frame-dt", type=float, default=0.0,
+        help="ours steps the dam break in frames of this length [s], as the kitchen does (default: free)",
+    )  # fmt: skip
     ap.add_argument("--no-pour", action="store_true")
     ap.add_argument("--no-splash", action="store_true")
     ap.add_argument("--pour-radius", type=float, default=0.002, help="batter particle radius [m]")
@@ -355,7 +375,7 @@ def main() -> None:
     if a.worker:
         kind, *rest = a.worker
         if kind == "ours":
-            res = worker_ours(rest[0], int(rest[1]), float(rest[2]), float(rest[3]))
+            res = worker_ours(rest[0], int(rest[1]), float(rest[2]), float(rest[3]), float(rest[4]))
         elif kind == "splash":
             res = worker_splash(rest[0], int(rest[1]), float(rest[2]), float(rest[3]))
         else:
@@ -367,15 +387,15 @@ def main() -> None:
     print(f"# machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start (shared)")
     print(
         "| solver                 |      n | wall s / s | particle-steps/s | max density err | mean compr. |"
-        " thr | load |"
+        " substeps | thr | load |"
     )
     print(
         "|------------------------|--------|------------|------------------|-----------------|-------------|"
-        "-----|------|"
+        "----------|-----|------|"
     )
     for n in a.sizes:
         t_end = sim_window(n)
-        results = _size_runs(n, t_end, a.tolerances, a.threads, None if a.no_splash else preload)
+        results = _size_runs(n, t_end, a.tolerances, a.threads, None if a.no_splash else preload, a.frame_dt)
         for name, res in results.items():
             print(_row(name, res))
         if not a.no_splash and preload is None:
