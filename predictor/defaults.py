@@ -3,10 +3,9 @@
 The game's server loads ``settings.model_dir`` first, then the packaged default of the segment
 (:func:`default_model_path`): ``predictor/models/<segment>.npz``, a model file of
 :mod:`predictor.persistence` (plain arrays, no pickle) whose model card names its training episodes,
-metrics and software versions. The flip's default is made, from the repository root, by
+metrics and software versions. Each default is made, from the repository root, by its entry of
 :data:`DEFAULT_MODEL_COMMANDS` (the episodes are fully determined by the dataset seed, so the same
-commands give the same episodes and the same model). The pour ships no default yet: a pour set large
-enough to train on is out of reach at today's fluid speed.
+commands give the same episodes and the same model).
 
 :data:`ALERTING_FLIP` names a scripted flip, ``(style, seed)`` for
 :func:`sim.players.session.play_scripted_episode`, that the physics judges as a failure (the pancake
@@ -23,11 +22,18 @@ from pathlib import Path
 SEGMENTS = ("pour", "flip")
 """The segment kinds a model is trained for (one model each)."""
 
-DEFAULT_MODEL_COMMANDS = (
-    "pancake generate --phase flip --seed 1 --dataset flip-large --episodes 320 --workers 2",
-    "pancake train --dataset flip-large --phase flip --frame-stride 2 --out predictor/models/flip.npz",
-)
-"""The command sequence that makes ``predictor/models/flip.npz`` (run from the repository root)."""
+DEFAULT_MODEL_COMMANDS = {
+    "pour": (
+        "pancake generate --phase pour --seed 1 --dataset pour-large --episodes 320 --workers 2",
+        "pancake train --dataset pour-large --phase pour --frame-stride 2 --out predictor/models/pour.npz",
+    ),
+    "flip": (
+        "pancake generate --phase flip --seed 1 --dataset flip-large --episodes 320 --workers 2",
+        "pancake train --dataset flip-large --phase flip --frame-stride 2 --out predictor/models/flip.npz",
+    ),
+}
+"""Per segment, the command sequence that makes ``predictor/models/<segment>.npz`` (run from the
+repository root)."""
 
 ALERTING_FLIP = ("clumsy", 644602188)
 """``(style, seed)`` of a scripted flip that fails and that the default flip model alerts on before the
