@@ -230,6 +230,9 @@ def test_ctrl_c_stops_run_bridge_cleanly():
             ready.set()
             await asyncio.get_running_loop().run_in_executor(None, done.wait)
 
+    # What SIGINT did before: Python's default handler, or SIG_IGN when pytest was started in the
+    # background by a shell without job control (which ignores SIGINT for background commands).
+    before = signal.getsignal(signal.SIGINT)
     ready, done = threading.Event(), threading.Event()
     server_thread = threading.Thread(
         target=lambda: asyncio.run(serve_in_background(ready, done)), daemon=True
@@ -243,7 +246,7 @@ def test_ctrl_c_stops_run_bridge_cleanly():
         done.set()
         server_thread.join(10.0)
     assert stats.connections == 1
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    assert signal.getsignal(signal.SIGINT) is before  # restored
 
 
 def test_ws_url_from_the_server_url():
