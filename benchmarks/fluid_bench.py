@@ -42,6 +42,7 @@ CUBE = 1.0  # [m]
 RHO0 = 1000.0
 VISCOSITY = 0.5  # ours: mu of eq. (6) [Pa s]; SPlisHSPlasH: its standard viscosity 0.01
 SPLASH_METHODS = {"WCSPH": 0, "PCISPH": 1, "DFSPH": 4}
+POUR_RATE_HZ = 60  # the kitchen steps its batter once per 60 Hz command (sim.batter) [Hz]
 EQUAL_ACCURACY_BARS = {"max_err": (0.01, 0.02, 0.03), "mean_err": (0.01, 0.001)}  # [1]
 ERROR_NAMES = {"max_err": "max density error", "mean_err": "mean compression"}
 
@@ -205,16 +206,19 @@ def worker_splash(method: str, n: int, t_end: float, tol: float) -> dict:
 
 
 def worker_pour(solver: str, radius: float, t_end: float) -> dict:
-    """The game's pour: 100 mL of batter in an 8 cm cup tilted over the griddle (z = 0 its top)."""
+    """The game's pour: 100 mL of batter in an 8 cm cup tilted over the griddle (z = 0 its top), with
+    the kitchen's batter solver settings (``sim.batter.batter_solver_settings``) and ``solver``."""
     import fluid
     from fluid import FluidConfig, FluidWorld, SolverKind, presets
+    from sim.batter import batter_solver_settings
+    from sim.config import BatterConfig
 
     fluid.init_backend("cpu")
     cup_r, cup_h, volume = 0.04, 0.10, 100e-6
     cfg = FluidConfig(
         preset=presets.BATTER,
         particle_radius=radius,
-        solver=SolverKind(solver),
+        **{**batter_solver_settings(BatterConfig()), "solver": SolverKind(solver)},
         domain_min=(-0.3, -0.3, -0.05),
         domain_max=(0.3, 0.3, 0.35),
         capacity=6000,
@@ -234,9 +238,9 @@ def worker_pour(solver: str, radius: float, t_end: float) -> dict:
     w.step(1e-5, substeps=1)  # compile outside the timing
     omega = 2.0  # rad/s about +x: the rim swings toward +y, over the griddle
     wall, substeps, t = 0.0, 0, 0.0
-    steps = round(t_end * 240)
+    steps = round(t_end * POUR_RATE_HZ)
     for k in range(steps):
-        tilting = k < 0.9 * 240
+        tilting = k < 0.9 * POUR_RATE_HZ
         w.set_body_state(
             cup,
             base,
@@ -245,10 +249,10 @@ def worker_pour(solver: str, radius: float, t_end: float) -> dict:
             (omega if tilting else 0.0, 0.0, 0.0),
         )
         t0 = time.perf_counter()
-        info = w.step(1 / 240)
+        info = w.step(1 / POUR_RATE_HZ)
         wall += time.perf_counter() - t0
         substeps += info.substeps
-        t += 1 / 240
+        t += 1 / POUR_RATE_HZ
     on_griddle = w.count_in_box((-0.2, -0.2, 0.0), (0.2, 0.2, 0.03))
     return {
         "n": n,
@@ -405,7 +409,9 @@ def main() -> None:
     if a.no_pour:
         return
     print()
-    print(f"# pour: 100 mL batter, 8 cm cup, r = {a.pour_radius * 1000:.1f} mm, {a.pour_time} s at 240 Hz")
+    print(
+        f"# pour: 100 mL batter, 8 cm cup, r = {a.pour_radius * 1000:.1f} mm, {a.pour_time} s at {POUR_RATE_HZ} Hz"
+    )
     for solver in ("wcsph", "pcisph", "dfsph"):
         res = _run(["pour", solver, str(a.pour_radius), str(a.pour_time)], a.threads)
         if "error" in res:

@@ -16,10 +16,11 @@ removed from the fluid and counted) or in flight (the rest).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
-from sim.config import KitchenConfig
+from sim.config import BatterConfig, KitchenConfig
 from sim.cup import Cup
 from sim.transforms import conjugate, from_axis_angle, matrix, multiply, normalize, to_rotvec
 
@@ -41,6 +42,30 @@ _IDLE_WORLDS: dict[tuple, list] = {}
 many are kept as batters were alive at once."""
 
 
+def batter_solver_settings(bc: BatterConfig) -> dict[str, Any]:
+    """The ``fluid.FluidConfig`` solver fields the kitchen's batter runs with (solver, substep,
+    tolerances, gradient, viscosity solve), for the kitchen and for benchmarks of the game's pour."""
+    import fluid
+
+    return {
+        "solver": fluid.SolverKind(bc.solver),
+        "max_dt": bc.max_dt,
+        "dfsph_tolerance": bc.tolerance,
+        "dfsph_divergence_tolerance": bc.tolerance,
+        "pcisph_tolerance": bc.tolerance,
+        # a jet from 35 cm lands at ~2.6 m/s; the default 5 m/s lets a squeezed particle's kick run away
+        "dfsph_max_correction_speed": 1.0,
+        # half the iterations of the spiky default, for real time (the pour's RTF 1.42 -> 0.94 with
+        # spiky); close pairs barely repel, so the batter packs a little denser at the cup's floor
+        "dfsph_gradient": "poly6",
+        # three Jacobi sweeps of the implicit viscosity, for real time: the converged CG solve (8
+        # iterations at 1/120 s) cut the pour's RTF from 1.43 to 0.95; unconverged, the batter
+        # spreads further than its viscosity says (the viscous preset 25 %)
+        "viscosity_solver": "jacobi",
+        "viscosity_max_iterations": 3,
+    }
+
+
 class Batter:
     """SPH batter filling ``cup`` (at rest, upright) to ``cfg.batter.fill_height``."""
 
@@ -55,21 +80,7 @@ class Batter:
         fcfg = fluid.FluidConfig(
             preset=fluid.presets.BATTER,
             particle_radius=0.5 * spacing,
-            solver=fluid.SolverKind(bc.solver),
-            max_dt=bc.max_dt,
-            dfsph_tolerance=bc.tolerance,
-            dfsph_divergence_tolerance=bc.tolerance,
-            pcisph_tolerance=bc.tolerance,
-            # a jet from 35 cm lands at ~2.6 m/s; the default 5 m/s lets a squeezed particle's kick run away
-            dfsph_max_correction_speed=1.0,
-            # half the iterations of the spiky default, for real time (the pour's RTF 1.42 -> 0.94 with
-            # spiky); close pairs barely repel, so the batter packs a little denser at the cup's floor
-            dfsph_gradient="poly6",
-            # three Jacobi sweeps of the implicit viscosity, for real time: the converged CG solve (8
-            # iterations at 1/120 s) cut the pour's RTF from 1.43 to 0.95; unconverged, the batter
-            # spreads further than its viscosity says (the viscous preset 25 %)
-            viscosity_solver="jacobi",
-            viscosity_max_iterations=3,
+            **batter_solver_settings(bc),
             domain_min=bc.domain_lo,
             domain_max=bc.domain_hi,
             capacity=capacity,
