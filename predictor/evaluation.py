@@ -87,13 +87,14 @@ def metrics(result: MethodResult) -> dict:
     auc = float(roc_auc_score(y, result.pooled_scores())) if 0 < n_fail < len(y) else float("nan")
     detected = y & p & (result.trigger_frame >= 0)
     known = detected & (result.failure_frame >= 0)
-    lead = (result.failure_frame[known] - result.trigger_frame[known]) / result.rate_hz
+    lead_of = (result.failure_frame - result.trigger_frame) / result.rate_hz  # meaningful where known
+    lead = lead_of[known]
     earliness = result.trigger_frame[detected] / result.n_frames[detected]
     by_kind = {}
     if result.failure_kind is not None:
         for kind in sorted(set(result.failure_kind[y].tolist())):
             of_kind = y & (result.failure_kind == kind)
-            kind_lead = (result.failure_frame - result.trigger_frame)[of_kind & known] / result.rate_hz
+            kind_lead = lead_of[of_kind & known]
             by_kind[kind or "unknown"] = {
                 "n": int(of_kind.sum()),
                 "recall": float((of_kind & p).sum() / of_kind.sum()),
@@ -117,6 +118,11 @@ def metrics(result: MethodResult) -> dict:
     }
 
 
+THRESHOLD_RELATIONS = {"hmm_detector": "ratio", "no_hmm": "ratio", "prefix_loglik": "offset"}
+"""How each method's scores compare across folds (:attr:`MethodResult.threshold_relation`); the
+oracle's probabilities are absolute."""
+
+
 def _empty(name: str, segments: Sequence[SegmentRecord], folds) -> MethodResult:
     n = len(segments)
     fold = np.zeros(n, dtype=np.int64)
@@ -135,6 +141,7 @@ def _empty(name: str, segments: Sequence[SegmentRecord], folds) -> MethodResult:
         fold=fold,
         failure_kind=np.array(["" if s.failure is None else s.failure.value for s in segments], dtype=object),
         scores=[np.zeros(0)] * n,
+        threshold_relation=THRESHOLD_RELATIONS.get(name, "absolute"),
     )
 
 
@@ -181,11 +188,6 @@ def cross_validate(
     folds = group_folds(groups, n_splits)
     names = ["hmm_detector"] + (["no_hmm", "prefix_loglik", "oracle"] if baselines else [])
     results = {name: _empty(name, segments, folds) for name in names}
-    for name in ("hmm_detector", "no_hmm"):
-        if name in results:
-            results[name].threshold_relation = "ratio"
-    if "prefix_loglik" in results:
-        results["prefix_loglik"].threshold_relation = "offset"
     notes: list[str] = []
     for k, (train, test) in enumerate(folds):
         train_segs = [segments[i] for i in train]
