@@ -67,9 +67,10 @@ class FluidConfig:
     # substeps unbounded). Bounded, a large compression is undone over a few substeps.
     # It must exceed the flow's impact speeds (a 1 m dam break's surge: 4.4 m/s).
     dfsph_max_correction_speed: float = 5.0  # [m/s]
-    # DFSPH: kernel gradient of the solves, "spiky" (pairs repel at any distance) or "poly6" (about
-    # half the iterations, but close pairs barely repel: a resting column clumps at the floor and
-    # sinks, a dam break peaks at 27 % compression), see fluid.dfsph
+    # DFSPH: kernel gradient of the solves' kick, "spiky" (pairs repel at any distance) or "poly6"
+    # (fewer iterations, but close pairs barely repel: a resting column clumps at the floor and
+    # sinks, a dam break peaks at 27 % compression); the density rate always takes poly6's, the
+    # density kernel's, see fluid.dfsph
     dfsph_gradient: str = "spiky"
     # implicit viscosity (fluid.viscosity): "cg" (converged until the residual has fallen by
     # viscosity_tolerance) or "jacobi" (viscosity_max_iterations sweeps, cheaper, unconverged at large dt mu)

@@ -9,21 +9,27 @@ are Jacobi iterations whose per-particle stiffness is ``kappa_i = alpha_i * erro
 
     alpha_i = rho_i / (|sum_j m_j grad W_ij + sum_b psi_b grad W_ib + G_i|^2 + sum_j |m_j grad W_ij|^2)
 
-(B&K 2015, eq. 11, with Akinci boundary particles and the analytic walls' density gradient ``G_i``),
+(B&K 2015, eq. 11, with Akinci boundary particles and the analytic walls' density gradient ``G_i``;
+written for one gradient, see below for the two a solve uses),
 and the velocity update ``dv_i = -dt [sum_j m_j (kappa_i/rho_i + kappa_j/rho_j) grad W_ij +
 kappa_i/rho_i (sum_b psi_b grad W_ib + G_i)]``. Each solve starts from a share of the previous
 substep's total stiffness (a warm start, B&K 2017), so a settled fluid needs about one iteration.
 
-The gradient (``FluidConfig.dfsph_gradient``) is either the density kernel's (poly6, eq. 4): the
-predicted density change is then the exact time derivative of the summed density and a settled
-fluid needs the fewest iterations, but close pairs barely repel, so flows clump (a 1 m dam break
-peaks at 27 % compression; a resting 8 cm column packs 3-5 % dense at the floor, sinks 5 mm in
-0.6 s, and its pressure at depth reads 0.63-0.94 of hydrostatic); or the spiky kernel's (the
-default), as for the paper's pressure force (eq. 5): the rate then only approximates the summed
-density's (about twice the iterations at rest), but pairs repel at any distance (the dam break
-peaks at 4 %, the column holds its height with the pressure at depth within 10 %). Either way
-each solve is a Jacobi iteration on a symmetric system. Stable for ``dt <= cfl * 2r / v_max`` (no
-sound speed): about 20 times the WCSPH substep at the kitchen's speeds.
+Two gradients meet in a solve. The *rate* ``D rho_i / D t`` is always taken with the density
+kernel's gradient (poly6, eq. 4), so it is the exact time derivative of the summed density: the
+density a solve predicts for the end of the substep is the one the next summation measures, and the
+error left follows the tolerance. The *kick* applies the gradient of ``FluidConfig.dfsph_gradient``:
+poly6, the same (a symmetric system, the fewest iterations, but close pairs barely repel, so flows
+clump: a resting 8 cm column packs 3-5 % dense at the floor and its pressure at depth reads
+0.63-0.94 of hydrostatic), or spiky (the default), as for the paper's pressure force (eq. 5): pairs
+repel at any distance and the column holds its height. The factor then pairs the two,
+``alpha_i = rho_i / (S_kick . S_rate + sum_j m_j^2 grad W^kick_ij . grad W^rate_ij)`` with S the
+sums above; the system is not symmetric, but both gradients of a pair point along ``x_i - x_j``,
+so every term of the diagonal is positive and the Jacobi iteration converges as before. (A rate
+taken with the spiky gradient only approximates the summed density's, by a share that grows with
+the substep: on the benchmark's dam break a free-running solve at 0.01 % left 0.14 % mean
+compression and needed half again as many iterations.) Stable for ``dt <= cfl * 2r / v_max``
+(no sound speed): about 20 times the WCSPH substep at the kitchen's speeds.
 """
 
 import numpy as np
@@ -63,7 +69,7 @@ DEN_FLOOR = 0.5
 
 @ti.func
 def _grad(st: ti.template(), r: vec3, h: ti.f32) -> vec3:
-    """The solves' kernel gradient (FluidConfig.dfsph_gradient) [1/m^4]."""
+    """The kick's kernel gradient (FluidConfig.dfsph_gradient) [1/m^4]."""
     g = ti.Vector([0.0, 0.0, 0.0])
     if ti.static(st.dfsph_spiky):  # noqa: SIM108 (a compile-time branch: only one side is compiled)
         g = spiky_grad(r, r.norm(), h)
@@ -73,52 +79,63 @@ def _grad(st: ti.template(), r: vec3, h: ti.f32) -> vec3:
 
 
 @ti.func
-def _wall_gradient(st: ti.template(), xi: vec3) -> vec3:
-    """G_i: gradient of the static walls' density support ``rho0 * wall_fraction`` at xi [kg/m^4]
-    (sum over faces; exact on a face, as :func:`fluid.forces.wall_fraction` is)."""
-    g = ti.Vector([0.0, 0.0, 0.0])
+def _wall_gradients(st: ti.template(), xi: vec3):
+    """The static walls' density-support gradient at xi [kg/m^4], as the rate sees it (poly6, the
+    gradient of ``rho0 * wall_fraction``) and as the kick applies it (the solves' kernel)."""
+    g_rate = ti.Vector([0.0, 0.0, 0.0])
+    g_kick = ti.Vector([0.0, 0.0, 0.0])
     for w in range(st.meta[0]):
         for f in range(6):
             d, nrm, act = box_face(xi, st.box_lo[w], st.box_hi[w], st.box_kind[w], f)
             if act == 1 and d < st.h:
-                a = wall_slice_spiky(d, st.h) if ti.static(st.dfsph_spiky) else wall_slice_poly6(d, st.h)
-                g -= st.rho0 * st.wall_scale * a * nrm
-    return g
+                a = wall_slice_poly6(d, st.h)
+                g_rate -= st.rho0 * st.wall_scale * a * nrm
+                if ti.static(st.dfsph_spiky):
+                    a = wall_slice_spiky(d, st.h)
+                g_kick -= st.rho0 * st.wall_scale * a * nrm
+    return g_rate, g_kick
 
 
 @ti.func
 def _density_and_factor(st: ti.template(), i: ti.i32, nb: ti.i32, floor: ti.f32):
     """Neighbour lists, density (eq. 4, with boundary support as :func:`fluid.forces.density_at`),
-    colour field, and in the same pass over the neighbours alpha_i (B&K 2015, eq. 11) [m^5/kg], the
-    walls' gradient G_i and whether particle i takes part in the divergence solve."""
+    colour field, and in the same pass over the neighbours alpha_i (B&K 2015, eq. 11, with the kick's
+    and the rate's gradients paired) [m^5/kg], the walls' two gradients G_i and whether particle i
+    takes part in the divergence solve."""
     h = st.h
     xi = st.x[i]
     stages.neighbour_lists(st, i, xi, nb)
     rho = st.mass * poly6(0.0, h)
     s = ti.Vector([0.0, 0.0, 0.0])
+    s_rate = ti.Vector([0.0, 0.0, 0.0])
     s2 = 0.0
     for k in range(st.nbc[i]):
         r = xi - st.x[st.nbl[i, k]]
         r2 = r.dot(r)
         rho += st.mass * poly6(r2, h)
         g = st.mass * _grad(st, r, h)
+        gr = st.mass * poly6_grad(r, r2, h)
         s += g
-        s2 += g.dot(g)
+        s_rate += gr
+        s2 += g.dot(gr)
     for k in range(st.bnbc[i]):
         b = st.bnbl[i, k]
         r = xi - st.bx[b]
         r2 = r.dot(r)
         rho += st.bpsi[b] * poly6(r2, h)
         s += st.bpsi[b] * _grad(st, r, h)
+        s_rate += st.bpsi[b] * poly6_grad(r, r2, h)
     wf = wall_fraction(st, xi)
     rho += st.rho0 * wf
     st.rho[i] = rho
     if ti.static(st.sigma > 0.0):
         st.ncol[i] = colour_gradient(st, i, xi)
-    gw = _wall_gradient(st, xi)
+    gw_rate, gw = _wall_gradients(st, xi)
+    st.gwall_rate[i] = gw_rate
     st.gwall[i] = gw
     s += gw
-    den = s.dot(s) + s2
+    s_rate += gw_rate
+    den = s.dot(s_rate) + s2
     alpha = 0.0
     if den > 1e-6:
         alpha = rho / ti.max(den, floor)
@@ -130,19 +147,20 @@ def _density_and_factor(st: ti.template(), i: ti.i32, nb: ti.i32, floor: ti.f32)
 @ti.func
 def _density_rate(st: ti.template(), i: ti.i32) -> ti.f32:
     """D rho_i / D t = sum_j m_j (v_i - v_j) . grad W_ij + sum_b psi_b (v_i - v_b) . grad W_ib
-    + G_i . v_i  [kg/m^3/s] (the walls are at rest)."""
+    + G_i . v_i  [kg/m^3/s] with the density kernel's (poly6) gradient: the exact rate of the summed
+    density (the walls are at rest)."""
     h = st.h
     xi = st.x[i]
     vi = st.v[i]
-    d = st.gwall[i].dot(vi)
+    d = st.gwall_rate[i].dot(vi)
     for k in range(st.nbc[i]):
         j = st.nbl[i, k]
         r = xi - st.x[j]
-        d += st.mass * (vi - st.v[j]).dot(_grad(st, r, h))
+        d += st.mass * (vi - st.v[j]).dot(poly6_grad(r, r.dot(r), h))
     for k in range(st.bnbc[i]):
         b = st.bnbl[i, k]
         r = xi - st.bx[b]
-        d += st.bpsi[b] * (vi - st.bv[b]).dot(_grad(st, r, h))
+        d += st.bpsi[b] * (vi - st.bv[b]).dot(poly6_grad(r, r.dot(r), h))
     return d
 
 
@@ -212,7 +230,7 @@ class DFSPHSolver(WCSPHSolver):
         super().__init__(st, viscosity)
         off = lattice_offsets(spacing, st.h)
         g = st.mass * (spiky_grad_np(off, st.h) if st.dfsph_spiky else poly6_grad_np(off, st.h))
-        self.den_floor = DEN_FLOOR * float(np.sum(g * g))  # [kg^2/m^8]
+        self.den_floor = DEN_FLOOR * float(np.sum(g * st.mass * poly6_grad_np(off, st.h)))  # [kg^2/m^8]
         self.tolerance = tolerance
         self.divergence_tolerance = divergence_tolerance
         self.min_iter = min_iter

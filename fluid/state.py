@@ -89,13 +89,15 @@ class FluidState:
         self.cg_r, self.cg_p, self.cg_ap = v3(), v3(), v3()  # its CG residual, direction, A p [m/s]
         self.ncol = v3()  # colour-field gradient [1/m]
         self.vdiag = ti.field(ti.f32)  # implicit viscosity: diagonal coefficient [1]
-        # DFSPH: factor alpha [m^5/kg], walls' density gradient [kg/m^4], in the divergence solve (0/1),
-        # stiffness of the current iteration and its sum over the solve [m^2/s^2]
-        self.alpha, self.gwall, self.div_on = ti.field(ti.f32), v3(), ti.field(ti.i32)
+        # DFSPH: factor alpha [m^5/kg], walls' density gradient as the kick applies it and as the rate
+        # sees it [kg/m^4], in the divergence solve (0/1), stiffness of the current iteration and its
+        # sum over the solve [m^2/s^2]
+        self.alpha, self.gwall, self.gwall_rate = ti.field(ti.f32), v3(), v3()
+        self.div_on = ti.field(ti.i32)
         self.kap, self.ksum = ti.field(ti.f32), ti.field(ti.f32)
         _each(fb, ti.i, cap,
             self.x, self.v, self.acc, self.ap, self.rho, self.p, self.pbar, self.pdelta, self.nbc, self.bnbc, self.vstar, self.vbnd, self.ncol,
-            self.vdiag, self.alpha, self.gwall, self.div_on, self.kap, self.ksum, self.vvis, self.cg_r, self.cg_p,
+            self.vdiag, self.alpha, self.gwall, self.gwall_rate, self.div_on, self.kap, self.ksum, self.vvis, self.cg_r, self.cg_p,
             self.cg_ap,
         )  # fmt: skip
         self.xp = v3()  # (2, capacity) predicted positions, double buffered (PCISPH) [m]
