@@ -1,11 +1,15 @@
 """Uniform-grid neighbour search rebuilt every substep by counting sort (hashed cells).
 
 Cells have the size of the support radius h, so the neighbours of a particle lie in the 27 cells
-around it. Cells are addressed by a linear index over the domain grid and hashed into a table of
-``2^k >= 2 * capacity`` buckets (Teschner et al. 2003), so memory scales with the particle count, not
-the domain volume; a query checks each candidate's own cell index, so hash collisions never duplicate
-or invent neighbours. Counting sort (Green 2008, "Particle Simulation using CUDA"): count per bucket
-with atomics, exclusive prefix sum, scatter. All neighbour loops are dynamic (no ``ti.static``).
+around it. Cells are addressed by a linear index over the domain grid (x fastest) and hashed into a
+table of ``2^k >= 2 * capacity`` buckets by the index modulo the table size (Green 2008; Teschner et
+al. 2003 hash cells the same way, with a scrambling multiplier), so memory scales with the particle
+count, not the domain volume. Taken modulo, the three x-neighbouring cells of a row fall in
+consecutive buckets, so a query scans 9 contiguous runs of the sorted particles, not 27 scattered
+ones; a query checks each candidate's own cell index, so cells that share a bucket (those a
+multiple of the table size apart) never duplicate or invent neighbours. Counting sort (Green 2008,
+"Particle Simulation using CUDA"): count per bucket with atomics, exclusive prefix sum, scatter. All
+neighbour loops are dynamic (no ``ti.static``).
 
 These are ``ti.func`` building blocks; the solvers call them from their kernels, one parallel loop per
 stage (count, prefix, scatter, query).
@@ -16,7 +20,6 @@ import taichi as ti
 from .kernels import vec3
 
 ivec3 = ti.types.vector(3, ti.i32)
-_HASH_MUL = 2654435761  # Knuth's multiplicative hash constant (2^32 / golden ratio)
 
 
 @ti.func
@@ -35,8 +38,8 @@ def linear_cell(st: ti.template(), c: ivec3) -> ti.i32:
 
 @ti.func
 def bucket_of(g: ti.template(), lin: ti.i32) -> ti.i32:
-    hv = ti.cast(lin, ti.u32) * ti.u32(_HASH_MUL)
-    return ti.cast(hv >> ti.u32(g.shift), ti.i32)
+    """Bucket of the cell with linear index lin (the table size is a power of two)."""
+    return lin & (g.num_buckets - 1)
 
 
 @ti.func
@@ -70,6 +73,38 @@ def scatter(g: ti.template(), i: ti.i32, x: vec3):
 
 
 @ti.func
+def _scan(
+    g: ti.template(),
+    xi: vec3,
+    i: ti.i32,
+    k0: ti.i32,
+    k1: ti.i32,
+    lin_lo: ti.i32,
+    lin_hi: ti.i32,
+    h2: ti.f32,
+    exclude_self: ti.template(),
+    out: ti.template(),
+    max_k: ti.template(),
+    cnt: ti.i32,
+) -> ti.i32:
+    """Append to ``out[i, cnt:]`` the sorted entries k0..k1-1 in cells lin_lo..lin_hi within h of xi;
+    returns the new count."""
+    c = cnt
+    for k in range(k0, k1):
+        # branch-free: every candidate is written to the next free slot, which only a hit keeps (a
+        # hit's branch is taken for about one candidate in six, too irregularly to predict)
+        lin = g.sorted_lin[k]
+        r = xi - g.sorted_x[k]
+        j = g.order[k]
+        hit = (lin_lo <= lin) & (lin <= lin_hi) & (r.dot(r) < h2)
+        if ti.static(exclude_self):
+            hit &= j != i
+        out[i, ti.min(c, max_k)] = j
+        c += ti.cast(hit, ti.i32)
+    return c
+
+
+@ti.func
 def query(
     st: ti.template(),
     g: ti.template(),
@@ -85,21 +120,22 @@ def query(
     """
     c = cell_of(st, xi)
     h2 = st.h * st.h
+    x_lo = ti.max(c[0] - 1, 0)
+    x_hi = ti.min(c[0] + 1, st.dims[0] - 1)
     cnt = 0
     for dz in range(-1, 2):
         for dy in range(-1, 2):
-            for dx in range(-1, 2):
-                cc = c + ti.Vector([dx, dy, dz])
-                if 0 <= cc[0] < st.dims[0] and 0 <= cc[1] < st.dims[1] and 0 <= cc[2] < st.dims[2]:
-                    lin = linear_cell(st, cc)
-                    b = bucket_of(g, lin)
-                    for k in range(g.starts[b], g.starts[b + 1]):
-                        if g.sorted_lin[k] == lin:
-                            r = xi - g.sorted_x[k]
-                            if r.dot(r) < h2:
-                                j = g.order[k]
-                                if not (ti.static(exclude_self) and j == i):
-                                    if cnt < max_k:
-                                        out[i, cnt] = j
-                                    cnt += 1
+            cy = c[1] + dy
+            cz = c[2] + dz
+            if 0 <= cy < st.dims[1] and 0 <= cz < st.dims[2]:
+                lin_lo = linear_cell(st, ti.Vector([x_lo, cy, cz]))
+                lin_hi = lin_lo + x_hi - x_lo
+                b_lo = bucket_of(g, lin_lo)
+                b_hi = bucket_of(g, lin_hi)
+                # the row's buckets: b_lo..b_hi, or b_lo..the table's end and 0..b_hi if it wraps
+                wraps = b_lo > b_hi
+                end = ti.select(wraps, g.starts[g.num_buckets], g.starts[b_hi + 1])
+                rest = ti.select(wraps, g.starts[b_hi + 1], 0)
+                cnt = _scan(g, xi, i, g.starts[b_lo], end, lin_lo, lin_hi, h2, exclude_self, out, max_k, cnt)
+                cnt = _scan(g, xi, i, 0, rest, lin_lo, lin_hi, h2, exclude_self, out, max_k, cnt)
     return cnt

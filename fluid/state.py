@@ -29,7 +29,6 @@ class GridFields:
     def __init__(self, fb: ti.FieldsBuilder, capacity: int):
         bits = max(10, math.ceil(math.log2(2 * capacity)))
         self.num_buckets = 1 << bits
-        self.shift = 32 - bits
         self.lin_of = ti.field(ti.i32)  # (capacity,) linear cell index per particle
         self.slot = ti.field(ti.i32)  # (capacity,) rank of the particle within its bucket
         self.order = ti.field(ti.i32)  # (capacity,) particle indices sorted by bucket
@@ -104,8 +103,9 @@ class FluidState:
         self.kstore = ti.field(ti.f32)  # (2, capacity) DFSPH warm start: [0] divergence, [1] density solve
         _each(fb, ti.ij, (2, cap), self.xp, self.kstore)  # (kappa dt^2) [kg/m^3 m^5/kg]
         self.nbl, self.bnbl = ti.field(ti.i32), ti.field(ti.i32)  # neighbour lists
-        fb.dense(ti.ij, (cap, self.max_nb)).place(self.nbl)
-        fb.dense(ti.ij, (cap, self.max_bnb)).place(self.bnbl)
+        # one slot more than a list holds: the neighbour search writes every candidate there first
+        fb.dense(ti.ij, (cap, self.max_nb + 1)).place(self.nbl)
+        fb.dense(ti.ij, (cap, self.max_bnb + 1)).place(self.bnbl)
         # boundary particles (Akinci et al. 2012)
         self.bx, self.bv, self.bx_body = v3(), v3(), v3()  # world m, world m/s, body-frame m
         self.bpsi, self.bbody = ti.field(ti.f32), ti.field(ti.i32)  # psi = rho0 V_b [kg], body id
