@@ -4,23 +4,26 @@
     python benchmarks/fluid_bench.py --sizes 2000 10000 --threads 2
     python benchmarks/fluid_bench.py --sizes 10000 --tolerances 0.001 0.0003 --no-pour
 
-Dam break: a 1 m water cube in the corner of a 4 x 3 x 1.5 m box, no surface tension. Each run is a
-fresh process (Taichi initialises once per process; SPlisHSPlasH keeps global state), timed over
-the same simulated window per size. Both codes take the substeps their CFL rule allows, up to 5 ms;
-``--frame-dt 0.00417`` steps ours in the kitchen's 1/240 s frames instead. SPlisHSPlasH (PyPI ``pysplishsplash``, install with
-``pip install -e .[bench]``) needs the system's libGLdispatch.so.0 preloaded to import headless;
-this script finds it with ``ldconfig -p`` and sets LD_PRELOAD for its worker. Its boundaries are
-Akinci 2012 particles sampled from a box mesh written here (absolute paths).
+Dam break: a 1 m water cube in the corner of a 4 x 3 x 1.5 m box, no surface tension, the same
+fluid in both codes (rest density 1000 kg/m^3, viscosity 0.5 Pa s). Each run is a fresh process
+(Taichi initialises once per process; SPlisHSPlasH keeps global state), timed over the same
+simulated window per size. Both codes take the substeps their CFL rule allows, up to 5 ms;
+``--frame-dt 0.00417`` steps ours in the kitchen's 1/240 s frames instead. SPlisHSPlasH (PyPI
+``pysplishsplash``, install with ``pip install -e .[bench]``) needs the system's libGLdispatch.so.0
+preloaded to import headless; this script finds it with ``ldconfig -p`` and sets LD_PRELOAD for its
+worker. Its boundaries are Akinci 2012 particles sampled from a box mesh written here (absolute
+paths).
 
 Reported: wall seconds per simulated second, particle-steps per second (particles x substeps / wall
-second), the substeps taken, two density errors, each the largest of five sample times: the max error (max over
-particles of rho/rho0 - 1) and the mean compression (mean over particles of max(rho/rho0 - 1, 0),
-the average density error SPlisHSPlasH's ``maxError`` bounds and the SPH literature reports), and
-the threads. The iterative solvers (PCISPH, DFSPH, both codes) run at each ``--tolerances`` value
-(mean relative density error a solve leaves: ours ``*_tolerance``, SPlisHSPlasH ``maxError`` in per
-cent), and the ratio is given at equal accuracy: the fastest run of each code whose error is within a
-bar (max error 1, 2, 3 %; mean compression 1, 0.1 %), so a fast but compressed run never counts
-against an accurate one.
+second), the substeps taken, two density errors, each the largest of five sample times: the max
+error (max over particles of rho/rho0 - 1) and the mean compression (mean over particles of
+max(rho/rho0 - 1, 0), the average density error SPlisHSPlasH's ``maxError`` bounds and the SPH
+literature reports), the surge front at the end (``fluid.validation.surge_front``, as the Martin &
+Moyce test measures it [m]: both codes must simulate the same flow), and the threads. The iterative
+solvers (PCISPH, DFSPH, both codes) run at each ``--tolerances`` value (mean relative density error
+a solve leaves: ours ``*_tolerance``, SPlisHSPlasH ``maxError`` in per cent), and the ratio is given
+at equal accuracy: the fastest run of each code whose error is within a bar (max error 1, 2, 3 %;
+mean compression 1, 0.1 %), so a fast but compressed run never counts against an accurate one.
 Timings on a shared machine are noisy: rerun before trusting a ratio. Not a test.
 """
 
@@ -40,7 +43,10 @@ import numpy as np
 BOX = (4.0, 3.0, 1.5)  # x, y (width), z (height) [m]
 CUBE = 1.0  # [m]
 RHO0 = 1000.0
-VISCOSITY = 0.5  # ours: mu of eq. (6) [Pa s]; SPlisHSPlasH: its standard viscosity 0.01
+# mu of eq. (6) [Pa s]; SPlisHSPlasH's standard viscosity takes the kinematic nu = mu / rho0 [m^2/s],
+# in its method's sub-block of the material (a plain "viscosity" key is not read by 2.19, which then
+# ran its default 0.01 m^2/s: a fluid 20 times as viscous as ours)
+VISCOSITY = 0.5
 SPLASH_METHODS = {"WCSPH": 0, "PCISPH": 1, "DFSPH": 4}
 POUR_RATE_HZ = 60  # the kitchen steps its batter once per 60 Hz command (sim.batter) [Hz]
 EQUAL_ACCURACY_BARS = {"max_err": (0.01, 0.02, 0.03), "mean_err": (0.01, 0.001)}  # [1]
@@ -61,6 +67,7 @@ def sim_window(n: int) -> float:
 def worker_ours(solver: str, n: int, t_end: float, tol: float, frame_dt: float = 0.0) -> dict:
     import fluid
     from fluid import FluidConfig, FluidWorld, SolverKind, presets
+    from fluid.validation import surge_front
 
     fluid.init_backend("cpu")
     import dataclasses
@@ -103,6 +110,7 @@ def worker_ours(solver: str, n: int, t_end: float, tol: float, frame_dt: float =
         errs.append(float(rel.max()))
         means.append(float(np.maximum(rel, 0.0).mean()))
     return {
+        "front": surge_front(w.positions(), 0.0, w.spacing, 2.0 * w.spacing),
         "n": count,
         "sim": t,
         "wall": wall,
@@ -125,6 +133,8 @@ def _unit_box_obj(path: str) -> None:
 
 def worker_splash(method: str, n: int, t_end: float, tol: float) -> dict:
     import pysplishsplash as sph
+
+    from fluid.validation import surge_front
 
     r = radius_for(n)
     tmp = tempfile.mkdtemp(prefix="splash_bench_")
@@ -150,7 +160,14 @@ def worker_splash(method: str, n: int, t_end: float, tol: float) -> dict:
             **solver_block,
             method: dict(solver_block),  # per-solver sub-block (newer scene format)
         },
-        "Materials": [{"id": "Fluid", "viscosity": 0.01, "viscosityMethod": 1, "surfaceTension": 0.0}],
+        "Materials": [
+            {
+                "id": "Fluid",
+                "viscosityMethod": 1,
+                "Standard viscosity": {"viscosity": VISCOSITY / RHO0},
+                "surfaceTension": 0.0,
+            }
+        ],
         "RigidBodies": [
             {
                 "geometryFile": box_obj,
@@ -167,7 +184,9 @@ def worker_splash(method: str, n: int, t_end: float, tol: float) -> dict:
         # SPlisHSPlasH fills a block with one spacing fewer per axis than ours fills the same cube
         # (its count is about round(length / spacing) - 1: 12^3 against 13^3 at 2k); one spacing more,
         # far from a rounding tie, gives both codes the same 2197, 10648 and 50653 particles.
-        "FluidBlocks": [{"denseMode": 0, "start": [0.0, 0.0, 0.0], "end": [CUBE + 2.0 * r] * 3}],
+        "FluidBlocks": [
+            {"id": "Fluid", "denseMode": 0, "start": [0.0, 0.0, 0.0], "end": [CUBE + 2.0 * r] * 3}
+        ],
     }
     scene_file = os.path.join(tmp, "dambreak.json")
     with open(scene_file, "w") as f:
@@ -192,7 +211,9 @@ def worker_splash(method: str, n: int, t_end: float, tol: float) -> dict:
             if not samples:  # done: report now, SPlisHSPlasH 2.19 crashes in its own cleanup
                 wall = time.perf_counter() - state["start"] - state["sampling"]
                 threads = int(os.environ.get("OMP_NUM_THREADS", os.cpu_count() or 1))
-                res = {"n": count, "sim": t, "wall": wall, "substeps": state["steps"],
+                y_up = np.array([model.getPosition(i) for i in range(count)])
+                front = surge_front(y_up[:, [0, 2, 1]], 0.0, 2.0 * r, 4.0 * r)
+                res = {"front": front, "n": count, "sim": t, "wall": wall, "substeps": state["steps"],
                        "max_err": max(state["errs"]), "mean_err": max(state["means"]),
                        "threads": threads}  # fmt: skip
                 print(json.dumps(res), flush=True)
@@ -301,7 +322,8 @@ def _row(name: str, res: dict) -> str:
     psteps = res["n"] * res["substeps"] / res["wall"]
     return (
         f"| {name:<22} | {res['n']:>6} | {s_per_s:>10.2f} | {psteps:>12.3g} | {100 * res['max_err']:>8.2f} % |"
-        f" {100 * res['mean_err']:>8.3f} % | {res['substeps']:>8} | {res['threads']:>3} | {res['load']:>4.1f} |"
+        f" {100 * res['mean_err']:>8.3f} % | {res['substeps']:>8} | {res['front']:>7.2f} | {res['threads']:>3} |"
+        f" {res['load']:>4.1f} |"
     )
 
 
@@ -391,11 +413,11 @@ def main() -> None:
     print(f"# machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start (shared)")
     print(
         "| solver                 |      n | wall s / s | particle-steps/s | max density err | mean compr. |"
-        " substeps | thr | load |"
+        " substeps | front m | thr | load |"
     )
     print(
         "|------------------------|--------|------------|------------------|-----------------|-------------|"
-        "----------|-----|------|"
+        "----------|---------|-----|------|"
     )
     for n in a.sizes:
         t_end = sim_window(n)
