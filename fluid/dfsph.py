@@ -65,6 +65,13 @@ LATTICE_NEIGHBOURS = 32.0
 # Floor of alpha's denominator, as a share of a full lattice neighbourhood's [1]. A particle with a
 # few neighbours near the support's edge has a tiny denominator, and its correction would fling it.
 DEN_FLOOR = 0.5
+# Floor of alpha's denominator as a share of what it would be with the kick's gradient in both
+# places [1]. In a clump the density kernel's gradient vanishes (poly6's is zero at r = 0) while the
+# spiky kick's does not, so the paired denominator collapses, alpha grows, and iteration after
+# iteration kicks the clump without its density seeming to change, until the correction cap flings
+# it (a 2k dam break threw particles at 23 m/s). On a full lattice the paired value is 0.86 of the
+# kick's, so the floor leaves it alone; with the poly6 kick both are the same.
+KICK_SHARE = 0.7
 
 
 @ti.func
@@ -109,6 +116,7 @@ def _density_and_factor(st: ti.template(), i: ti.i32, nb: ti.i32, floor: ti.f32)
     s = ti.Vector([0.0, 0.0, 0.0])
     s_rate = ti.Vector([0.0, 0.0, 0.0])
     s2 = 0.0
+    s2_kick = 0.0
     for k in range(st.nbc[i]):
         r = xi - st.x[st.nbl[i, k]]
         r2 = r.dot(r)
@@ -118,6 +126,7 @@ def _density_and_factor(st: ti.template(), i: ti.i32, nb: ti.i32, floor: ti.f32)
         s += g
         s_rate += gr
         s2 += g.dot(gr)
+        s2_kick += g.dot(g)
     for k in range(st.bnbc[i]):
         b = st.bnbl[i, k]
         r = xi - st.bx[b]
@@ -135,7 +144,7 @@ def _density_and_factor(st: ti.template(), i: ti.i32, nb: ti.i32, floor: ti.f32)
     st.gwall[i] = gw
     s += gw
     s_rate += gw_rate
-    den = s.dot(s_rate) + s2
+    den = ti.max(s.dot(s_rate) + s2, KICK_SHARE * (s.dot(s) + s2_kick))  # see KICK_SHARE
     alpha = 0.0
     if den > 1e-6:
         alpha = rho / ti.max(den, floor)
