@@ -5,8 +5,9 @@ around it. Cells are addressed by a linear index over the domain grid (x fastest
 table of ``2^k >= 2 * capacity`` buckets by the index modulo the table size (Green 2008; Teschner et
 al. 2003 hash cells the same way, with a scrambling multiplier), so memory scales with the particle
 count, not the domain volume. Taken modulo, the three x-neighbouring cells of a row fall in
-consecutive buckets, so a query scans 9 contiguous runs of the sorted particles, not 27 scattered
-ones; a query checks each candidate's own cell index, so cells that share a bucket (those a
+consecutive buckets, so a query scans at most 9 contiguous runs of the sorted particles, not 27
+scattered cells, and leaves out the rows and end cells that lie h or more from the particle (a
+fifth of the candidates in a dam break); a query checks each candidate's own cell index, so cells that share a bucket (those a
 multiple of the table size apart) never duplicate or invent neighbours. Counting sort (Green 2008,
 "Particle Simulation using CUDA"): count per bucket with atomics, exclusive prefix sum, scatter. All
 neighbour loops are dynamic (no ``ti.static``).
@@ -119,15 +120,23 @@ def query(
     Returns the number found (may exceed ``max_k``; only ``max_k`` are stored).
     """
     c = cell_of(st, xi)
-    h2 = st.h * st.h
-    x_lo = ti.max(c[0] - 1, 0)
-    x_hi = ti.min(c[0] + 1, st.dims[0] - 1)
+    h = st.h
+    h2 = h * h
+    # xi's offset in its cell [m] (clamped: a particle held outside the domain counts as on its face)
+    u = ti.min(ti.max(xi - (ti.Vector(st.dom_lo) + ti.cast(c, ti.f32) * h), 0.0), h)
     cnt = 0
     for dz in range(-1, 2):
         for dy in range(-1, 2):
             cy = c[1] + dy
             cz = c[2] + dz
-            if 0 <= cy < st.dims[1] and 0 <= cz < st.dims[2]:
+            # distance from xi to the row across y and z; the row is skipped when it is h or more, and
+            # its left or right cell when that cell is no nearer than the reach left in x
+            gy = ti.select(dy < 0, u[1], ti.select(dy > 0, h - u[1], 0.0))
+            gz = ti.select(dz < 0, u[2], ti.select(dz > 0, h - u[2], 0.0))
+            reach = h2 - gy * gy - gz * gz
+            x_lo = ti.select((u[0] * u[0] < reach) & (c[0] > 0), c[0] - 1, c[0])
+            x_hi = ti.select(((h - u[0]) * (h - u[0]) < reach) & (c[0] < st.dims[0] - 1), c[0] + 1, c[0])
+            if reach > 0.0 and 0 <= cy < st.dims[1] and 0 <= cz < st.dims[2]:
                 lin_lo = linear_cell(st, ti.Vector([x_lo, cy, cz]))
                 lin_hi = lin_lo + x_hi - x_lo
                 b_lo = bucket_of(g, lin_lo)
