@@ -175,7 +175,9 @@ def write_report(
             f"{'-' if s is None else s + 1} {k} {a:.3f}"
             for (s, k, _), a in zip(full_model.detectors_, full_model.acc_, strict=True)
         ),
-        f"- time prior: anchor `{full_model.anchor_}`, sigma {full_model.sigma_:.1f} frames, threshold "
+        f"- time prior (states, anchor and sigma by inner-CV "
+        f"{'ROC AUC' if full_model.selection == 'auc' else 'balanced accuracy'}): "
+        f"anchor `{full_model.anchor_}`, sigma {full_model.sigma_:.1f} frames, threshold "
         f"{full_model.threshold_:.3g} (inner-CV balanced accuracy {_pct(full_model.cv_balanced_accuracy_)}"
         + (
             ""

@@ -8,11 +8,19 @@ cross-validation:
 * ``acc_i``: each detector's class-balanced weighted accuracy on held-out groups;
 * the states, the time anchor (``"end"`` is eq. 8), ``sigma`` (a multiple of the mean expected state
   duration) and the threshold: each segment gets out-of-fold votes (its group's detectors were
-  trained on the other groups), eq. 10 turns them into scores, and the combination with the best
-  balanced accuracy of "the score ever exceeds the threshold" over the training segments wins. The
-  candidate states are the non-absorbing ones whose separability reaches ``min_separability`` (the
-  automatic Fig. 4 look); the paper then picks "early states with high scattering" by eye, here
-  every set of at most ``max_states`` candidates is scored by what the detector is for.
+  trained on the other groups), eq. 10 turns them into scores, and each combination is scored on
+  the segments' maximum scores (``selection``): by default by the balanced accuracy of "the score
+  ever exceeds the threshold" at its best threshold, or (``"auc"``) by their ROC AUC, failure
+  against success. The best combination wins, with its best threshold. The candidate states are
+  the non-absorbing ones whose separability reaches ``min_separability`` (the automatic Fig. 4
+  look); the paper then picks "early states with high scattering" by eye, here every set of at
+  most ``max_states`` candidates is scored by what the detector is for.
+
+  Why the AUC is offered: the balanced accuracy at each combination's own best threshold is a
+  maximum over thresholds fitted to the same few hundred segments, so among a grid of some hundred
+  combinations it favours the luckiest one (at times one narrow state with a small sigma), and
+  which one wins changes with the forests' seed. The AUC scores the whole ranking, without a
+  threshold, and varies less with the seed; on the flip it did not do better, so it is an option.
 
 Failed segments teach the separability and the detectors only their frames before the failure event
 (``learn_until_failure``), so the detectors learn what precedes a failure rather than what it looks
@@ -28,6 +36,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from sklearn.base import BaseEstimator, clone
+from sklearn.metrics import roc_auc_score
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
@@ -70,6 +79,10 @@ def check_training_segments(segments: Sequence[SegmentRecord]) -> None:
     groups = {s.group for s in segments}
     if len(groups) < 2:
         raise ValueError(f"grouped cross-validation needs >= 2 groups (player styles), got {sorted(groups)}")
+
+
+SELECTIONS = ("balanced_accuracy", "auc")
+"""How the inner CV ranks the combinations of states, anchor and sigma (see the module docstring)."""
 
 
 def check_false_alarm_budget(budget: float | None) -> None:
@@ -118,6 +131,10 @@ class OutcomePredictor(BaseEstimator):
         state needs to be a candidate (the set is chosen by inner grouped CV).
     gamma_floor : failure frames with a smaller posterior of the state are left out.
     use_hmm : False gives the baseline without alignment: detectors on all failure frames, no time prior.
+    selection : how the inner CV ranks the combinations of states, anchor and sigma:
+        ``"balanced_accuracy"`` (at each combination's best threshold) or ``"auc"`` (the ROC AUC of
+        the segments' maximum scores); see the module docstring. Either way the threshold is the
+        chosen combination's best balanced accuracy's.
     false_alarm_budget : the states, anchor and sigma are chosen as without a bound; the threshold is
         then the best inner-CV balanced accuracy among those that alarm on at most this fraction of
         the successes (None: no bound). Choosing the structure under the bound would favour models
@@ -162,6 +179,7 @@ class OutcomePredictor(BaseEstimator):
         random_state: int = 0,
         learn_until_failure: bool = True,
         false_alarm_budget: float | None = None,
+        selection: str = "balanced_accuracy",
     ) -> None:
         self.n_states = n_states
         self.n_iter = n_iter
@@ -184,6 +202,7 @@ class OutcomePredictor(BaseEstimator):
         self.random_state = random_state
         self.learn_until_failure = learn_until_failure
         self.false_alarm_budget = false_alarm_budget
+        self.selection = selection
 
     # --- validation -------------------------------------------------------------------------------
 
@@ -204,6 +223,8 @@ class OutcomePredictor(BaseEstimator):
         if not 0.0 <= self.gamma_floor < 1.0:
             raise ValueError(f"gamma_floor: must be in [0, 1), got {self.gamma_floor!r}")
         check_false_alarm_budget(self.false_alarm_budget)
+        if self.selection not in SELECTIONS:
+            raise ValueError(f"selection: must be one of {SELECTIONS}, got {self.selection!r}")
 
     # --- features ---------------------------------------------------------------------------------
 
@@ -332,8 +353,9 @@ class OutcomePredictor(BaseEstimator):
         unit_states: list[int | None],
         acc: np.ndarray,
     ) -> np.ndarray:
-        """Choose the states, anchor, sigma and threshold with the best inner-CV balanced accuracy
-        of eq. 10 on the out-of-fold votes; returns the indices of the chosen detectors (units).
+        """Choose the states, anchor and sigma with the best inner-CV ``selection`` score of eq. 10
+        on the out-of-fold votes, and the chosen one's threshold; returns the indices of the chosen
+        detectors (units).
 
         The first best wins: smaller state sets and the grid's earlier entries on ties. A
         ``false_alarm_budget`` bounds only the chosen configuration's threshold (see the class)."""
@@ -356,6 +378,7 @@ class OutcomePredictor(BaseEstimator):
                     ]
                 )
                 th, bal = best_threshold(maxima, failed)
+                auc = float(roc_auc_score(failed, maxima))
                 grid.append(
                     {
                         "states": [None if s is None else int(s) for s in subset],
@@ -363,12 +386,14 @@ class OutcomePredictor(BaseEstimator):
                         "sigma": sigma,
                         "threshold": th,
                         "balanced_accuracy": bal,
+                        "roc_auc": auc,
                     }
                 )
-                if best is None or bal > best[4]:
-                    best = (cols, anchor, sigma, th, bal, maxima)
+                rank = auc if self.selection == "auc" else bal
+                if best is None or rank > best[6]:
+                    best = (cols, anchor, sigma, th, bal, maxima, rank)
         self.cv_grid_ = grid
-        cols, self.anchor_, self.sigma_, self.threshold_, self.cv_balanced_accuracy_, maxima = best
+        cols, self.anchor_, self.sigma_, self.threshold_, self.cv_balanced_accuracy_, maxima, _ = best
         if self.false_alarm_budget is not None:
             self.threshold_, self.cv_balanced_accuracy_ = best_threshold(
                 maxima, failed, self.false_alarm_budget

@@ -42,6 +42,14 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frame-stride", type=int, default=1, help="keep every n-th training frame")
     parser.add_argument("--seed", type=int, default=0, help="random state of the forests")
     parser.add_argument(
+        "--selection",
+        choices=["balanced_accuracy", "auc"],
+        default="balanced_accuracy",
+        help="inner-CV score that picks the states, anchor and sigma: the balanced accuracy at each "
+        "one's best threshold (default), or the ROC AUC of the segments' maximum scores (the "
+        "threshold is then the best balanced accuracy's)",
+    )
+    parser.add_argument(
         "--false-alarm-budget",
         type=float,
         help="the threshold alarms on at most this fraction of the successes in inner CV (default: no bound)",
@@ -56,6 +64,7 @@ def _params(args: argparse.Namespace) -> dict:
         "frame_stride": args.frame_stride,
         "random_state": args.seed,
         "false_alarm_budget": args.false_alarm_budget,
+        "selection": args.selection,
     }
 
 

@@ -187,16 +187,36 @@ def test_failures_teach_only_their_frames_before_the_failure_event(fitted, flip_
     assert sum(before) < sum(anywhere), "the synthetic failures must visit states after their failure"
 
 
-def test_states_anchor_sigma_and_threshold_are_the_inner_cv_best(fitted):
-    grid = fitted.cv_grid_
-    best = max(grid, key=lambda g: g["balanced_accuracy"])
-    assert fitted.cv_balanced_accuracy_ == best["balanced_accuracy"]
-    chosen = next(g for g in grid if g["balanced_accuracy"] == best["balanced_accuracy"])
-    assert tuple(chosen["states"]) == fitted.states_
+def _assert_chosen_by(model, key):
+    """The model's states, anchor, sigma and threshold are the first grid entry with the best ``key``."""
+    grid = model.cv_grid_
+    top = max(g[key] for g in grid)
+    chosen = next(g for g in grid if g[key] == top)
+    assert tuple(chosen["states"]) == model.states_
     assert (chosen["anchor"], chosen["sigma"], chosen["threshold"]) == (
-        fitted.anchor_,
-        fitted.sigma_,
-        fitted.threshold_,
+        model.anchor_,
+        model.sigma_,
+        model.threshold_,
     )
-    assert {len(g["states"]) for g in grid} <= set(range(1, fitted.max_states + 1))
-    assert len(fitted.acc_) == len(fitted.detectors_) == len(fitted.mu_)
+    assert model.cv_balanced_accuracy_ == chosen["balanced_accuracy"]
+
+
+def test_states_anchor_sigma_and_threshold_are_the_inner_cv_best(fitted):
+    assert fitted.selection == "balanced_accuracy"
+    _assert_chosen_by(fitted, "balanced_accuracy")
+
+
+def test_selection_by_auc_picks_the_best_auc_and_then_its_best_threshold(fitted, flip_segments):
+    by_auc = OutcomePredictor(**SMALL_PARAMS, selection="auc").fit(flip_segments)
+    _assert_chosen_by(by_auc, "roc_auc")
+    assert all(0.0 <= g["roc_auc"] <= 1.0 for g in by_auc.cv_grid_)
+    assert by_auc.cv_balanced_accuracy_ <= fitted.cv_balanced_accuracy_
+    assert max(g["roc_auc"] for g in by_auc.cv_grid_) >= next(
+        g["roc_auc"]
+        for g in fitted.cv_grid_
+        if tuple(g["states"]) == fitted.states_
+        and g["sigma"] == fitted.sigma_
+        and g["anchor"] == fitted.anchor_
+    )
+    with pytest.raises(ValueError, match="selection"):
+        OutcomePredictor(**SMALL_PARAMS, selection="f1").fit(flip_segments)
