@@ -34,6 +34,26 @@ FEATURE_NAMES = (
 N_POSE = len(POSE_NAMES)
 N_FEATURES = len(FEATURE_NAMES)
 
+ELAPSED_TIME_NAME = "t"
+"""The optional 19th column (:func:`with_elapsed_time`): seconds since the segment's first frame."""
+
+
+def feature_names(elapsed_time: bool = False) -> tuple[str, ...]:
+    """The feature columns: :data:`FEATURE_NAMES`, then ``"t"`` with ``elapsed_time``."""
+    return (*FEATURE_NAMES, ELAPSED_TIME_NAME) if elapsed_time else FEATURE_NAMES
+
+
+def with_elapsed_time(features: np.ndarray, rate_hz: float) -> np.ndarray:
+    """``features`` ``(n, k)`` of one segment with a last column appended: the time of each frame
+    since the segment's first frame, ``i / rate_hz`` s for row ``i``; shape ``(n, k + 1)``.
+
+    The time prior of eq. 9 already tells the detector where in the segment it is; given to the
+    frame classifiers too, it lets them tell a pose held too long (a pour that goes on) from the
+    same pose held briefly, which no pose or derivative of one frame shows.
+    """
+    t = np.arange(features.shape[0], dtype=np.float64) / rate_hz
+    return np.column_stack([features, t])
+
 
 def causal_savgol_coefficients(window: int, polyorder: int, rate_hz: float) -> list[np.ndarray]:
     """Coefficient matrices of the causal Savitzky-Golay filter for every history length.

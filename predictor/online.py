@@ -79,17 +79,19 @@ def _check_spec(spec: DetectorSpec) -> None:
         raise ValueError(f"sigma: must be a positive number of frames, got {spec.sigma!r}")
     if spec.vote not in VOTES:
         raise ValueError(f"vote: must be one of {VOTES}, got {spec.vote!r}")
+    n_features = N_FEATURES + int(spec.elapsed_time)
     for name in ("mean", "scale"):
-        if np.asarray(getattr(spec, name)).shape != (N_FEATURES,):
-            raise ValueError(f"{name}: expected shape ({N_FEATURES},)")
+        if np.asarray(getattr(spec, name)).shape != (n_features,):
+            raise ValueError(f"{name}: expected shape ({n_features},)")
 
 
 @dataclass(frozen=True)
 class DetectorSpec:
     """A trained detector, ready to serve: what :mod:`predictor.persistence` saves and loads.
 
-    ``mean``/``scale`` ``(18,)`` standardise the features; ``evaluators`` are the frame classifiers
-    with their ``kinds`` and ``states``; ``acc`` ``(N,)`` their accuracies; ``mu`` ``(N,)`` frames and
+    ``mean``/``scale`` ``(18,)`` standardise the features (``(19,)`` with ``elapsed_time``: the
+    seconds since the segment's first frame appended, :func:`predictor.features.with_elapsed_time`);
+    ``evaluators`` are the frame classifiers with their ``kinds`` and ``states``; ``acc`` ``(N,)`` their accuracies; ``mu`` ``(N,)`` frames and
     ``sigma`` frames the time prior; ``threshold`` in the score's units (1/frames with the prior).
     """
 
@@ -109,6 +111,7 @@ class DetectorSpec:
     vote: str = "hard"
     time_prior: bool = True
     card: dict = field(default_factory=dict)
+    elapsed_time: bool = False
 
     def __post_init__(self) -> None:
         _check_spec(self)
@@ -171,7 +174,10 @@ class OnlineDetector:
 
     def push(self, pos: Sequence[float], euler: Sequence[float]) -> float:
         """Feed one frame (hand position (3,) m, Euler angles (3,) rad); returns its score."""
-        z = (self._filter.push(pos, euler) - self._mean) / self._scale
+        row = self._filter.push(pos, euler)
+        if self.spec.elapsed_time:
+            row = np.append(row, self.t / self.spec.rate_hz)
+        z = (row - self._mean) / self._scale
         x64 = z.tolist()
         x32 = z.astype(np.float32).tolist()
         self.t += 1

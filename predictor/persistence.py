@@ -94,6 +94,7 @@ def save_model(model: OutcomePredictor, path: Path, card: dict) -> Path:
         "threshold": spec.threshold,
         "vote": spec.vote,
         "time_prior": spec.time_prior,
+        "elapsed_time": spec.elapsed_time,
     }
     arrays["spec.json"] = np.array(json.dumps(header))
     arrays["card.json"] = np.array(json.dumps(card, allow_nan=True))
@@ -164,6 +165,7 @@ def load_detector(path: Path | str | None = None, segment: str = "flip") -> Dete
         vote=header["vote"],
         time_prior=bool(header["time_prior"]),
         card=card,
+        elapsed_time=bool(header.get("elapsed_time", False)),
     )
 
 

@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 from sklearn.metrics import roc_curve
 
 from predictor.evaluation import MethodResult
-from predictor.features import FEATURE_NAMES
+from predictor.features import feature_names
 from predictor.segmentation import SegmentRecord
 
 OK_COLOUR, FAIL_COLOUR = "tab:blue", "tab:red"
@@ -56,8 +56,9 @@ def plot_state_scatter(
     ticks = [f"{s + 1}" if scores is None else f"{s + 1}\nsep {scores[s]:.2f}" for s in range(n_states)]
     ax.set_xticks(range(n_states), ticks)
     ax.set_xlabel("HMM state (Viterbi)")
-    ax.set_ylabel(f"{FEATURE_NAMES[dimension]} (standardised)")
-    ax.set_title(f"Samples per state in the {FEATURE_NAMES[dimension]} dimension")
+    name = feature_names(elapsed_time=True)[dimension]
+    ax.set_ylabel(f"{name} (standardised)")
+    ax.set_title(f"Samples per state in the {name} dimension")
     ax.legend(markerscale=5, loc="best")
     return _save(fig, path)
 

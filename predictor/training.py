@@ -50,7 +50,7 @@ from predictor.detectors import (
     state_training_set,
 )
 from predictor.fast_trees import fast_evaluator
-from predictor.features import segment_features
+from predictor.features import segment_features, with_elapsed_time
 from predictor.online import VOTES, DetectorSpec, eq10_scores
 from predictor.segmentation import SegmentRecord
 from predictor.separability import Separability, choose_states, state_separability
@@ -135,6 +135,8 @@ class OutcomePredictor(BaseEstimator):
         ``"balanced_accuracy"`` (at each combination's best threshold) or ``"auc"`` (the ROC AUC of
         the segments' maximum scores); see the module docstring. Either way the threshold is the
         chosen combination's best balanced accuracy's.
+    elapsed_time : a 19th feature, the seconds since the segment's first frame
+        (:func:`predictor.features.with_elapsed_time`), for the HMM and the detectors alike.
     false_alarm_budget : the states, anchor and sigma are chosen as without a bound; the threshold is
         then the best inner-CV balanced accuracy among those that alarm on at most this fraction of
         the successes (None: no bound). Choosing the structure under the bound would favour models
@@ -180,6 +182,7 @@ class OutcomePredictor(BaseEstimator):
         learn_until_failure: bool = True,
         false_alarm_budget: float | None = None,
         selection: str = "balanced_accuracy",
+        elapsed_time: bool = False,
     ) -> None:
         self.n_states = n_states
         self.n_iter = n_iter
@@ -203,6 +206,7 @@ class OutcomePredictor(BaseEstimator):
         self.learn_until_failure = learn_until_failure
         self.false_alarm_budget = false_alarm_budget
         self.selection = selection
+        self.elapsed_time = elapsed_time
 
     # --- validation -------------------------------------------------------------------------------
 
@@ -234,7 +238,8 @@ class OutcomePredictor(BaseEstimator):
                 f"episode {segment.episode_id}: its {segment.phase.value} segment has {segment.n_frames} "
                 f"frames, fewer than the feature window ({self.window})"
             )
-        return segment_features(segment.pos, segment.euler, segment.rate_hz, self.window, self.polyorder)
+        raw = segment_features(segment.pos, segment.euler, segment.rate_hz, self.window, self.polyorder)
+        return with_elapsed_time(raw, segment.rate_hz) if self.elapsed_time else raw
 
     def _learning_frames(self, segment: SegmentRecord) -> int:
         """How many of the segment's first frames the separability and the detectors learn from."""
@@ -243,7 +248,7 @@ class OutcomePredictor(BaseEstimator):
         return segment.n_frames
 
     def features(self, segment: SegmentRecord) -> np.ndarray:
-        """Standardised features ``(n, 18)`` of one segment."""
+        """Standardised features ``(n, 18)`` of one segment (``(n, 19)`` with ``elapsed_time``)."""
         check_is_fitted(self, "scaler_")
         return self.scaler_.transform(self._raw_features(segment))
 
@@ -440,5 +445,6 @@ class OutcomePredictor(BaseEstimator):
             threshold=float(self.threshold_),
             vote=self.vote,
             time_prior=self.hmm_ is not None,
+            elapsed_time=bool(self.elapsed_time),
             card=dict(card or {}),
         )

@@ -50,6 +50,11 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
         "threshold is then the best balanced accuracy's)",
     )
     parser.add_argument(
+        "--elapsed-time",
+        action="store_true",
+        help="give the HMM and the detectors the seconds since the segment's first frame as a 19th feature",
+    )
+    parser.add_argument(
         "--false-alarm-budget",
         type=float,
         help="the threshold alarms on at most this fraction of the successes in inner CV (default: no bound)",
@@ -65,6 +70,7 @@ def _params(args: argparse.Namespace) -> dict:
         "random_state": args.seed,
         "false_alarm_budget": args.false_alarm_budget,
         "selection": args.selection,
+        "elapsed_time": args.elapsed_time,
     }
 
 

@@ -12,6 +12,7 @@ import pytest
 
 from predictor import ALERTING_FLIP, default_model_path, extract_segments, load_detector, segment_features
 from predictor.defaults import DEFAULT_MODEL_COMMANDS, SEGMENTS, packaged_model_file
+from predictor.features import with_elapsed_time
 from predictor.online import eq10_scores
 from sim.episode import FailureKind, MemorySink, cut_segments, frame_arrays
 from sim.players.session import play_scripted_episode
@@ -72,6 +73,8 @@ def _online_equals_offline(spec, episode) -> None:
 
     record = extract_segments([episode], spec.phase)[0]
     feats = segment_features(record.pos, record.euler, spec.rate_hz, spec.window, spec.polyorder)
+    if spec.elapsed_time:
+        feats = with_elapsed_time(feats, spec.rate_hz)
     z = (feats - spec.mean) / spec.scale
     proba = np.column_stack([ev.proba(z) for ev in spec.evaluators])
     votes = (proba > 0.5).astype(np.float64) if spec.vote == "hard" else proba

@@ -220,3 +220,20 @@ def test_selection_by_auc_picks_the_best_auc_and_then_its_best_threshold(fitted,
     )
     with pytest.raises(ValueError, match="selection"):
         OutcomePredictor(**SMALL_PARAMS, selection="f1").fit(flip_segments)
+
+
+def test_elapsed_time_is_a_19th_feature_served_online_as_offline(flip_segments, tmp_path):
+    timed = OutcomePredictor(**SMALL_PARAMS, elapsed_time=True).fit(flip_segments)
+    seg = flip_segments[0]
+    X = timed.scaler_.inverse_transform(timed.features(seg))
+    assert X.shape == (seg.n_frames, 19)
+    np.testing.assert_allclose(X[:, -1], np.arange(seg.n_frames) / seg.rate_hz, atol=1e-9)
+    path = save_model(timed, tmp_path / "timed.npz", model_card(timed, dataset="synthetic"))
+    spec = load_detector(path)
+    assert spec.elapsed_time and spec.mean.shape == (19,)
+    for seg in flip_segments[:: max(1, len(flip_segments) // 6)]:
+        np.testing.assert_allclose(
+            spec.score_segment(seg.pos, seg.euler), timed.score(seg), rtol=1e-9, atol=1e-15
+        )
+    with pytest.raises(ValueError, match="mean"):
+        dataclasses.replace(spec, elapsed_time=False)
