@@ -25,7 +25,8 @@ SEGMENTS = ("pour", "flip")
 DEFAULT_MODEL_COMMANDS = {
     "pour": (
         "pancake generate --phase pour --seed 1 --dataset pour-large --episodes 320 --workers 2",
-        "pancake train --dataset pour-large --phase pour --frame-stride 2 --out predictor/models/pour.npz",
+        "pancake train --dataset pour-large --phase pour --frame-stride 2 --selection auc --elapsed-time "
+        "--out predictor/models/pour.npz",
     ),
     "flip": (
         "pancake generate --phase flip --seed 1 --dataset flip-large --episodes 320 --workers 2",
@@ -33,7 +34,9 @@ DEFAULT_MODEL_COMMANDS = {
     ),
 }
 """Per segment, the command sequence that makes ``predictor/models/<segment>.npz`` (run from the
-repository root)."""
+repository root). The pour's model ranks its states by inner-CV AUC and has the elapsed-time feature
+(:class:`predictor.training.OutcomePredictor`'s ``selection`` and ``elapsed_time``): on the pour set's
+grouped cross-validation both did better than the defaults, on the flip set's they did not."""
 
 ALERTING_FLIP = ("clumsy", 644602188)
 """``(style, seed)`` of a scripted flip that fails and that the default flip model alerts on before the
