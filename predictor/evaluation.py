@@ -200,10 +200,7 @@ def cross_validate(
             _record(results["hmm_detector"], i, model.score(seg), model.threshold_)
         if not baselines:
             continue
-        # The baseline has no time prior, and no elapsed-time feature either: its failure frames all
-        # lie before the failure event while the successes' span the segment, so without the states
-        # to compare like with like the elapsed time alone would mark every segment's start a failure.
-        plain = OutcomePredictor(**{**params, "use_hmm": False, "elapsed_time": False}).fit(train_segs)
+        plain = OutcomePredictor(**{**params, "use_hmm": False}).fit(train_segs)
         results["no_hmm"].thresholds.append(plain.threshold_)
         for i, seg in zip(test, test_segs, strict=True):
             _record(results["no_hmm"], i, plain.score(seg), plain.threshold_)
