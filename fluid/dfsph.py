@@ -264,7 +264,9 @@ class DFSPHSolver(WCSPHSolver):
         st = self.st
         ti.loop_config(serialize=st.serial)
         for i in range(n):
-            st.red[3] += _residual(st, i, dt, density)
+            e = _residual(st, i, dt, density)
+            if e > 0.0:  # most particles are not compressed; an atomic from each would serialise
+                st.red[3] += e
         e = st.red[3] / ti.max(n, 1)
         st.red[3] = 0.0
         return e

@@ -67,7 +67,9 @@ def neighbour_lists(st: ti.template(), i: ti.i32, xi: vec3, nb: ti.i32):
     if nb > 0:
         cb = grid.query(st, st.bgrid, xi, i, False, st.bnbl, st.max_bnb)
     st.bnbc[i] = ti.min(cb, st.max_bnb)
-    ti.atomic_max(st.bad[1], ti.max(c, cb))
+    most = ti.max(c, cb)
+    if most > st.bad[1]:  # read first: an atomic on one address from every particle serialises the threads
+        ti.atomic_max(st.bad[1], most)
 
 
 @ti.func
@@ -136,10 +138,16 @@ def integrate(st: ti.template(), i: ti.i32, dt: ti.f32, a: vec3, rho_for_stats: 
     else:
         st.v[i] = vi
         st.x[i] = xi
-        ti.atomic_max(st.red[0], vi.norm())
+        # the statistics: read before each atomic and skip the zeros, so that not every particle
+        # takes the same cache line (with two threads this loop ran 6 times slower than with one)
+        speed = vi.norm()
+        if speed > st.red[0]:
+            ti.atomic_max(st.red[0], speed)
         e = ti.max(rho_for_stats - st.rho0, 0.0) / st.rho0
-        st.red[1] += e
-        ti.atomic_max(st.red[2], e)
+        if e > 0.0:
+            st.red[1] += e
+            if e > st.red[2]:
+                ti.atomic_max(st.red[2], e)
 
 
 @ti.func
