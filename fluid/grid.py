@@ -6,11 +6,11 @@ table of ``2^k >= 2 * capacity`` buckets by the index modulo the table size (Gre
 al. 2003 hash cells the same way, with a scrambling multiplier), so memory scales with the particle
 count, not the domain volume. Taken modulo, the three x-neighbouring cells of a row fall in
 consecutive buckets, so a query scans at most 9 contiguous runs of the sorted particles, not 27
-scattered cells, and leaves out the rows and end cells that lie h or more from the particle (a
-fifth of the candidates in a dam break); a query checks each candidate's own cell index, so cells that share a bucket (those a
-multiple of the table size apart) never duplicate or invent neighbours. Counting sort (Green 2008,
-"Particle Simulation using CUDA"): count per bucket with atomics, exclusive prefix sum, scatter. All
-neighbour loops are dynamic (no ``ti.static``).
+scattered cells, and leaves out the rows and end cells that lie h or more from the particle. A
+query checks each candidate's own cell index, so cells that share a bucket (those a multiple of the
+table size apart) never duplicate or invent neighbours. Counting sort (Green 2008, "Particle
+Simulation using CUDA"): count per bucket with atomics, exclusive prefix sum, scatter. All neighbour
+loops are dynamic (no ``ti.static``).
 
 These are ``ti.func`` building blocks; the solvers call them from their kernels, one parallel loop per
 stage (count, prefix, scatter, query).

@@ -91,8 +91,9 @@ class DetectorSpec:
 
     ``mean``/``scale`` ``(18,)`` standardise the features (``(19,)`` with ``elapsed_time``: the
     seconds since the segment's first frame appended, :func:`predictor.features.with_elapsed_time`);
-    ``evaluators`` are the frame classifiers with their ``kinds`` and ``states``; ``acc`` ``(N,)`` their accuracies; ``mu`` ``(N,)`` frames and
-    ``sigma`` frames the time prior; ``threshold`` in the score's units (1/frames with the prior).
+    ``evaluators`` are the frame classifiers with their ``kinds`` and ``states``; ``acc`` ``(N,)``
+    their accuracies; ``mu`` ``(N,)`` frames and ``sigma`` frames the time prior; ``threshold`` in the
+    score's units (1/frames with the prior).
     """
 
     phase: str

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from predictor import OutcomePredictor, cross_validate, save_model, write_report
 from predictor.segmentation import SegmentRecord
+from predictor.training import SELECTIONS
 from server.export import read_parquet_export
 from server.settings import Settings
 from server.store import Store
@@ -43,8 +44,8 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="random state of the forests")
     parser.add_argument(
         "--selection",
-        choices=["balanced_accuracy", "auc"],
-        default="balanced_accuracy",
+        choices=SELECTIONS,
+        default=SELECTIONS[0],
         help="inner-CV score that picks the states, anchor and sigma: the balanced accuracy at each "
         "one's best threshold (default), or the ROC AUC of the segments' maximum scores (the "
         "threshold is then the best balanced accuracy's)",
