@@ -1,7 +1,7 @@
 """Baselines for the evaluation report.
 
 * The same detectors without HMM weighting or time prior: ``OutcomePredictor(use_hmm=False)``
-  (:mod:`predictor.training`).
+  (:mod:`predictor.training`), with soft votes (``predictor.evaluation.NO_HMM_VOTE`` says why).
 * :class:`PrefixLikelihoodBaseline`: the success HMM's per-frame negative log-likelihood of the
   prefix seen so far, ``-log p(x_1..t) / t``; a failure is signalled when it exceeds a threshold
   chosen by grouped cross-validation. Computable online by the forward algorithm.

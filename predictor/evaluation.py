@@ -118,6 +118,12 @@ def metrics(result: MethodResult) -> dict:
     }
 
 
+NO_HMM_VOTE = "soft"
+"""The no-HMM baseline's votes, whatever the main method's. Without the time prior its score is the
+accuracy-weighted share of detectors voting failure at the frame, and with hard votes every segment
+of pour-large reached the full vote at some frame (all 320 maxima 1.0): the baseline then never
+alarmed (AUC 0.50) and showed nothing. Its detectors' probabilities give it a real score."""
+
 THRESHOLD_RELATIONS = {"hmm_detector": "ratio", "no_hmm": "ratio", "prefix_loglik": "offset"}
 """How each method's scores compare across folds (:attr:`MethodResult.threshold_relation`); the
 oracle's probabilities are absolute."""
@@ -200,7 +206,7 @@ def cross_validate(
             _record(results["hmm_detector"], i, model.score(seg), model.threshold_)
         if not baselines:
             continue
-        plain = OutcomePredictor(**{**params, "use_hmm": False}).fit(train_segs)
+        plain = OutcomePredictor(**{**params, "use_hmm": False, "vote": NO_HMM_VOTE}).fit(train_segs)
         results["no_hmm"].thresholds.append(plain.threshold_)
         for i, seg in zip(test, test_segs, strict=True):
             _record(results["no_hmm"], i, plain.score(seg), plain.threshold_)

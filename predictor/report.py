@@ -16,7 +16,7 @@ from predictor.training import OutcomePredictor
 
 METHOD_TITLES = {
     "hmm_detector": "HMM-aligned detectors, eq. 10 (paper's method)",
-    "no_hmm": "same detectors, no HMM weighting or time prior",
+    "no_hmm": "same detectors (soft votes), no HMM weighting or time prior",
     "prefix_loglik": "prefix log-likelihood under the success HMM",
     "oracle": "oracle on the players' hidden parameters (ceiling)",
 }
@@ -155,7 +155,9 @@ def write_report(
     lines += [
         "",
         "Lead time: seconds from the alarm to the failure event (positive = before it); earliness: fraction "
-        "of the segment elapsed at the alarm. The oracle reads `meta.player_params` and has no lead time.",
+        "of the segment elapsed at the alarm. The oracle reads `meta.player_params` and has no lead time. "
+        "The no-HMM detectors vote with their probabilities: with hard votes, some frame of nearly every "
+        "segment gets the full vote and the baseline cannot tell segments apart.",
         "",
         *by_failure_kind(all_metrics),
         "## The model trained on all segments",

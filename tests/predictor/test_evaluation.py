@@ -91,6 +91,8 @@ def test_cross_validation_and_report(flip_segments, tmp_path):
         assert len(set(groups[main.fold == k])) == 1  # each test fold is exactly one style here
     assert all_m["hmm_detector"]["balanced_accuracy"] > 0.7
     assert all_m["oracle"]["accuracy"] > 0.9
+    # the no-HMM baseline's scores tell segments apart (hard votes gave every segment the full vote)
+    assert len(np.unique(ev.methods["no_hmm"].episode_score)) > len(flip_segments) // 2
     full = OutcomePredictor(**FAST).fit(flip_segments)
     path = write_report(ev, flip_segments, full, tmp_path / "report", "synthetic")
     text = path.read_text()
