@@ -2,8 +2,9 @@
 against the same computation through sklearn's per-call ``predict`` on one row.
 
 Run: ``python benchmarks/predictor_online.py`` (trains on a synthetic flip set first, ~10 s).
-Goal: <= 50 microseconds per frame. The packaged default flip model (``predictor/models/flip.npz``,
-trained on scripted flips) is timed on the same frames. Times are this process's CPU time
+Goal: <= 50 microseconds per frame. The packaged default models (``predictor/models/flip.npz`` and
+``pour.npz``, trained on scripted episodes; the pour's with the elapsed-time feature) are timed on
+synthetic frames of their phase. Times are this process's CPU time
 (``time.process_time``), so a machine shared with other jobs does not count their share.
 """
 
@@ -42,13 +43,22 @@ def main() -> None:
     slow_us = (time.process_time() - start) / n_slow * 1e6
     print(f"online detector: {fast_us:.1f} us/frame (goal <= 50 us) over {len(frames)} frames")
     print(f"sklearn per call: {slow_us:.0f} us/frame; ratio sklearn/fast = {slow_us / fast_us:.0f}x")
-    packaged = default_model_path("flip")
-    if packaged is not None:
+    for phase in ("flip", "pour"):
+        packaged = default_model_path(phase)
+        if packaged is None:
+            continue
         default = load_detector(packaged)
         kinds = ", ".join(f"{k}@{s + 1}" for k, s in zip(default.kinds, default.states, strict=True))
-        default_us = per_frame_us(default, frames)
+        extra = " + elapsed time" if default.elapsed_time else ""
+        phase_frames = [
+            (p, e)
+            for seg in extract_segments(make_dataset(phase, 6, 4, n_styles=2, seed=1), phase)
+            for p, e in zip(seg.pos, seg.euler, strict=True)
+        ]
+        default_us = per_frame_us(default, phase_frames)
         print(
-            f"packaged default flip model ({kinds}): {default_us:.1f} us/frame (goal <= 50 us); "
+            f"packaged default {phase} model ({kinds}; {default.mean.shape[0]} features{extra}): "
+            f"{default_us:.1f} us/frame (goal <= 50 us) over {len(phase_frames)} synthetic {phase} frames; "
             f"ratio to the synthetic model = {default_us / fast_us:.2f}"
         )
 

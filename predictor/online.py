@@ -143,6 +143,8 @@ class OnlineDetector:
         self._mean = np.asarray(spec.mean, dtype=np.float64)
         self._scale = np.asarray(spec.scale, dtype=np.float64)
         self._evals = [(ev.proba_one, ev.float32) for ev in spec.evaluators]
+        # the feature row with the elapsed time appended, reused frame after frame
+        self._row = np.empty(N_FEATURES + 1) if spec.elapsed_time else None
         self._hard = spec.vote == "hard"
         acc = np.asarray(spec.acc, dtype=np.float64)
         self._norm = (acc / acc.sum()).tolist()
@@ -176,8 +178,10 @@ class OnlineDetector:
     def push(self, pos: Sequence[float], euler: Sequence[float]) -> float:
         """Feed one frame (hand position (3,) m, Euler angles (3,) rad); returns its score."""
         row = self._filter.push(pos, euler)
-        if self.spec.elapsed_time:
-            row = np.append(row, self.t / self.spec.rate_hz)
+        if self._row is not None:
+            self._row[:N_FEATURES] = row
+            self._row[N_FEATURES] = self.t / self.spec.rate_hz
+            row = self._row
         z = (row - self._mean) / self._scale
         x64 = z.tolist()
         x32 = z.astype(np.float32).tolist()
