@@ -36,7 +36,7 @@ import numpy as np
 import taichi as ti
 
 from . import stages
-from .forces import box_keep, colour_gradient, forces_at, other_faces, viscosity_reaction, wall_fraction
+from .forces import colour_gradient, forces_at, viscosity_reaction, wall_fraction
 from .kernels import (
     lattice_offsets,
     poly6,
@@ -88,21 +88,18 @@ def _grad(st: ti.template(), r: vec3, h: ti.f32) -> vec3:
 @ti.func
 def _wall_gradients(st: ti.template(), xi: vec3):
     """The static walls' density-support gradient at xi [kg/m^4], as the rate sees it (poly6, the
-    gradient of ``rho0 * wall_fraction``, edges and corners included: see
-    :func:`fluid.forces.other_faces`) and as the kick applies it (the solves' kernel)."""
+    gradient of ``rho0 * wall_fraction``) and as the kick applies it (the solves' kernel)."""
     g_rate = ti.Vector([0.0, 0.0, 0.0])
     g_kick = ti.Vector([0.0, 0.0, 0.0])
     for w in range(st.meta[0]):
-        keep = box_keep(st, xi, w)
         for f in range(6):
             d, nrm, act = box_face(xi, st.box_lo[w], st.box_hi[w], st.box_kind[w], f)
             if act == 1 and d < st.h:
-                c = st.rho0 * st.wall_scale * other_faces(st, keep, d)
                 a = wall_slice_poly6(d, st.h)
-                g_rate -= c * a * nrm
+                g_rate -= st.rho0 * st.wall_scale * a * nrm
                 if ti.static(st.dfsph_spiky):
                     a = wall_slice_spiky(d, st.h)
-                g_kick -= c * a * nrm
+                g_kick -= st.rho0 * st.wall_scale * a * nrm
     return g_rate, g_kick
 
 

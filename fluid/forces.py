@@ -59,36 +59,16 @@ def wall_fraction(st: ti.template(), xi: vec3) -> ti.f32:
     lattice, so a lattice particle next to a face has exactly rho0 (as the particle mass is
     calibrated to the lattice in the bulk).
     """
+    h = st.h
     total = 0.0
     for w in range(st.meta[0]):
-        total += 1.0 - box_keep(st, xi, w)
+        keep = 1.0
+        for f in range(6):
+            d, _nrm, act = box_face(xi, st.box_lo[w], st.box_hi[w], st.box_kind[w], f)
+            if act == 1 and d < h:
+                keep *= 1.0 - st.wall_scale * wall_phi_poly6(d, h)
+        total += 1.0 - keep
     return total
-
-
-@ti.func
-def box_keep(st: ti.template(), xi: vec3, w: ti.i32) -> ti.f32:
-    """``prod_f (1 - s Phi(d_f))`` over the faces of static box w within reach of xi [1]: the share of
-    the support the box leaves free (see :func:`wall_fraction`)."""
-    keep = 1.0
-    for f in range(6):
-        d, _nrm, act = box_face(xi, st.box_lo[w], st.box_hi[w], st.box_kind[w], f)
-        if act == 1 and d < st.h:
-            keep *= 1.0 - st.wall_scale * wall_phi_poly6(d, st.h)
-    return keep
-
-
-@ti.func
-def other_faces(st: ti.template(), keep: ti.f32, d: ti.f32) -> ti.f32:
-    """The product of :func:`box_keep` over a box's other faces, for the face at distance d [1].
-
-    The gradient of the combined support is ``grad(1 - prod_f k_f) = sum_f (prod_{g != f} k_g) s A(d_f)
-    (-n_f)``: in an edge each face's pull is weakened by what its neighbour already covers (0.78 for
-    a particle one radius from both faces). A plain sum of the faces' gradients is not the
-    derivative of the summed density there, so a solve's predicted density would miss the next
-    summation's in every edge and corner. A face factor ``1 - s Phi`` is at least 0.5 on the fluid
-    side of its plane (Phi(0) = 1/2), so the division is safe where particles are.
-    """
-    return keep / ti.max(1.0 - st.wall_scale * wall_phi_poly6(d, st.h), 1e-6)
 
 
 @ti.func
@@ -200,16 +180,12 @@ def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight
             st.body_force[body] += f_body
             st.body_torque[body] += (st.bx[b] - st.body_cur[body]).cross(f_body)
     for w in range(st.meta[0]):
-        keep = 1.0
-        if ti.static(with_pressure):
-            keep = box_keep(st, xi, w)
         for f in range(6):
             d, nrm, act = box_face(xi, st.box_lo[w], st.box_hi[w], st.box_kind[w], f)
             if act == 1 and d < h:
                 diag += st.box_friction[w, f] * wall_visc_lap(d, h)
                 if ti.static(with_pressure):
-                    c = other_faces(st, keep, d)
-                    a_pres += st.rho0 * st.wall_scale * c * dpi * wall_slice_spiky(d, h) * nrm
+                    a_pres += st.rho0 * st.wall_scale * dpi * wall_slice_spiky(d, h) * nrm
     k_visc = dt * st.mu / ri
     st.vdiag[i] = k_visc * diag
     st.vbnd[i] = k_visc * vb_sum

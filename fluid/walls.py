@@ -6,11 +6,13 @@ the fluid sees a continuum of boundary material at rest density on the solid sid
 distance d (a density map in the sense of Koschier & Bender 2017, evaluated in closed form for a
 plane): density support ``rho0 * Phi(d)``, pressure by mirroring ``p_b = p_i`` (Akinci et al. 2012,
 eq. 10 with the pressure mirrored), viscosity with the wall at rest (eq. 6 with ``u_j = 0``), and the
-colour field (the wall wets). A container combines its faces (``fluid.forces.wall_fraction``: exact
-on faces, within 1.5 % of a lattice in edges and corners); the wall gradients of DFSPH and WCSPH
-are that combination's derivative (``fluid.forces.other_faces``; PCISPH sums its faces, whose
-pressure at depth fell from 0.85 to 0.78 of hydrostatic at one probe of the resting column with
-the derivative); a solid uses the plane of its nearest feature. Particles that still cross a wall
+colour field (the wall wets). A container combines its faces' density support as
+``1 - prod_f (1 - s Phi(d_f))`` (``fluid.forces.wall_fraction``: exact on faces, within 1.5 % of a
+lattice in edges and corners) but sums the faces' gradients, which in an edge overstate each face's
+pull (by 28 % one radius from two faces). The combination's exact derivative was tried: on the
+benchmark's dam break it left the 10k run's errors as they were and raised the 2k run's (at a
+0.03 % tolerance, 15 of 60 sample times above 5 % max error against 3), so the plain sum stays.
+A solid uses the plane of its nearest feature. Particles that still cross a wall
 are projected back and lose their velocity into the wall (a safety net, not the main mechanism).
 """
 

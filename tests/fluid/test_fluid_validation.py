@@ -129,8 +129,8 @@ def test_dfsph_resting_cube_at_a_tight_tolerance_stays_below_the_free_fall_speed
 
 def test_hydrostatic_column_dfsph():
     """DFSPH holds the column at rest density with the pressure at depth of hydrostatics (the
-    stiffness kappa is its pressure divided by rho, after Bender & Koschier 2015). Measured: 0.90,
-    0.94, 0.99, 1.07 (with the poly6 gradient the column clumps at the floor and sinks: 0.63-0.94)."""
+    stiffness kappa is its pressure divided by rho, after Bender & Koschier 2015). Measured: 0.89,
+    0.94, 0.96, 1.06 (with the poly6 gradient the column clumps at the floor and sinks: 0.63-0.94)."""
     res = _hydrostatic(SolverKind.DFSPH, 0.0025, 0.04, 0.08, t_end=0.35, t_avg=0.1)
     assert abs(res["bulk_error"]) <= 0.01, res
     assert np.all(np.abs(res["pressure_ratio"] - 1.0) <= PRESSURE_TOLERANCE), res
