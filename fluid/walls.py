@@ -13,7 +13,9 @@ pull (by 28 % one radius from two faces). The combination's exact derivative was
 benchmark's dam break it left the 10k run's errors as they were and raised the 2k run's (at a
 0.03 % tolerance, 15 of 60 sample times above 5 % max error against 3), so the plain sum stays.
 A solid uses the plane of its nearest feature. Particles that still cross a wall
-are projected back and lose their velocity into the wall (a safety net, not the main mechanism).
+are projected back onto ``FluidConfig.wall_margin`` and lose their velocity into the wall. That is
+meant as a safety net, but a resting column's floor layer in fact rests on it (a known fault, kept
+in view by ``tests/fluid/test_fluid_validation.py::test_walls_hold_a_resting_column_off_the_safety_net``).
 """
 
 import numpy as np

@@ -137,6 +137,26 @@ def test_hydrostatic_column_dfsph():
     assert res["outside"] == 0 and res["mass_change"] == 0.0 and res["n"][0] == res["n"][1]
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="known fault: a resting column's floor layer sinks onto the wall safety net "
+    "(FluidConfig.wall_margin) instead of resting on the walls' density support",
+)
+@pytest.mark.parametrize("solver", [SolverKind.WCSPH, SolverKind.DFSPH])
+def test_walls_hold_a_resting_column_off_the_safety_net(solver):
+    """The walls' density support, not the projection under it, should carry the column: after
+    0.35 s no particle should sit on the margin. Measured: 60 (DFSPH) and 64 (WCSPH) of the 1,024,
+    nearly the whole 8 x 8 floor layer. With a margin of 0.5 radii they sink onto that one, and
+    DFSPH's pressure at depth falls to 0.74-0.86 of hydrostatic above 80 % depth (WCSPH's stays
+    within 8 %). Strict: a fix makes this pass, and the mark must then go."""
+    w, _ = _column(solver, 0.0025, 0.04, 0.08)
+    for _ in range(84):
+        w.step(1 / 240)
+    margin = w.config.wall_margin * w.config.particle_radius
+    on_net = int(np.sum(w.positions()[:, 2] < 1.01 * margin))
+    assert on_net == 0, f"{on_net} of {w.num_particles} particles rest on the safety net"
+
+
 @pytest.mark.slow
 def test_hydrostatic_column_wcsph_fine():
     res = _hydrostatic(SolverKind.WCSPH, 0.002, 0.05, 0.12, t_end=0.6, t_avg=0.15)
