@@ -157,6 +157,36 @@ def test_walls_hold_a_resting_column_off_the_safety_net(solver):
     assert on_net == 0, f"{on_net} of {w.num_particles} particles rest on the safety net"
 
 
+@pytest.mark.parametrize(
+    "solver",
+    [
+        SolverKind.WCSPH,
+        SolverKind.PCISPH,
+        pytest.param(
+            SolverKind.DFSPH,
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="known fault: DFSPH leaves the layers next to the floor 4-10 % compressed, "
+                "where WCSPH and PCISPH hold them at rest density",
+            ),
+        ),
+    ],
+)
+def test_resting_column_is_at_rest_density_next_to_the_floor(solver):
+    """The bulk check above leaves out a support radius next to the walls; this one looks there.
+    Away from the side walls, the particles within a support radius of the floor should be within
+    1 % of rest density after 0.35 s. Measured: WCSPH +0.20 %, PCISPH +0.02 %; DFSPH +6.96 % (+4 %
+    in the floor layer, which rests on the safety net, and +10 % in the layer above it)."""
+    w, _ = _column(solver, 0.0025, 0.04, 0.08)
+    for _ in range(84):
+        w.step(1 / 240)
+    x, h = w.positions(), w.support_radius
+    inner = np.all((x[:, :2] > h) & (x[:, :2] < 0.04 - h), axis=1)
+    near_floor = inner & (x[:, 2] < h)
+    error = w.densities()[near_floor].mean() / w.rest_density - 1.0
+    assert near_floor.sum() >= 16 and abs(error) <= 0.01, f"{100 * error:+.2f} % over {near_floor.sum()}"
+
+
 @pytest.mark.slow
 def test_hydrostatic_column_wcsph_fine():
     res = _hydrostatic(SolverKind.WCSPH, 0.002, 0.05, 0.12, t_end=0.6, t_avg=0.15)
