@@ -9,13 +9,12 @@ eq. 10 with the pressure mirrored), viscosity with the wall at rest (eq. 6 with 
 colour field (the wall wets). A container combines its faces' density support as
 ``1 - prod_f (1 - s Phi(d_f))`` (``fluid.forces.wall_fraction``: exact on faces, within 1.5 % of a
 lattice in edges and corners) but sums the faces' gradients, which in an edge overstate each face's
-pull (by 28 % one radius from two faces). The combination's exact derivative was tried: on the
-benchmark's dam break it left the 10k run's errors as they were and raised the 2k run's (at a
-0.03 % tolerance, 15 of 60 sample times above 5 % max error against 3), so the plain sum stays.
-A solid uses the plane of its nearest feature. Particles that still cross a wall
-are projected back onto ``FluidConfig.wall_margin`` and lose their velocity into the wall. That is
-meant as a safety net, but a resting column's floor layer in fact rests on it (a known fault, kept
-in view by ``tests/fluid/test_fluid_validation.py::test_walls_hold_a_resting_column_off_the_safety_net``).
+pull (by 28 % one radius from two faces). The combination's exact derivative was tried (d5fffb4,
+reverted by c02e27f): on the benchmark's dam break it did not lower the 10k run's errors and raised
+the 2k run's max-error spikes, so the plain sum stays. A solid uses the plane of its nearest
+feature. Particles that still cross a wall are projected back onto ``FluidConfig.wall_margin`` and
+lose their velocity into the wall. That is meant as a safety net, but a resting column's floor
+layer in fact rests on it (a known fault, kept in view by ``tests/fluid/test_fluid_validation.py::test_walls_hold_a_resting_column_off_the_safety_net``).
 """
 
 import numpy as np

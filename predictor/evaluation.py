@@ -120,9 +120,10 @@ def metrics(result: MethodResult) -> dict:
 
 NO_HMM_VOTE = "soft"
 """The no-HMM baseline's votes, whatever the main method's. Without the time prior its score is the
-accuracy-weighted share of detectors voting failure at the frame, and with hard votes every segment
-of pour-large reached the full vote at some frame (all 320 maxima 1.0): the baseline then never
-alarmed (AUC 0.50) and showed nothing. Its detectors' probabilities give it a real score."""
+accuracy-weighted share of detectors voting failure at the frame, and with hard votes nearly every
+segment reaches the full vote at some frame: on pour-large the baseline never alarmed (45.3 %
+accuracy, AUC 0.50, ``pancake evaluate`` at 4091f21) and showed nothing. Its detectors'
+probabilities give it a real score."""
 
 THRESHOLD_RELATIONS = {"hmm_detector": "ratio", "no_hmm": "ratio", "prefix_loglik": "offset"}
 """How each method's scores compare across folds (:attr:`MethodResult.threshold_relation`); the

@@ -146,9 +146,7 @@ def test_hydrostatic_column_dfsph():
 def test_walls_hold_a_resting_column_off_the_safety_net(solver):
     """The walls' density support, not the projection under it, should carry the column: after
     0.35 s no particle should sit on the margin. Measured: 60 (DFSPH) and 64 (WCSPH) of the 1,024,
-    nearly the whole 8 x 8 floor layer. With a margin of 0.5 radii they sink onto that one, and
-    DFSPH's pressure at depth falls to 0.74-0.86 of hydrostatic above 80 % depth (WCSPH's stays
-    within 8 %). Strict: a fix makes this pass, and the mark must then go."""
+    nearly the whole 8 x 8 floor layer. Strict: a fix makes this pass, and the mark must then go."""
     w, _ = _column(solver, 0.0025, 0.04, 0.08)
     for _ in range(84):
         w.step(1 / 240)

@@ -204,6 +204,8 @@ def _assert_chosen_by(model, key):
 def test_states_anchor_sigma_and_threshold_are_the_inner_cv_best(fitted):
     assert fitted.selection == "balanced_accuracy"
     _assert_chosen_by(fitted, "balanced_accuracy")
+    assert {len(g["states"]) for g in fitted.cv_grid_} <= set(range(1, fitted.max_states + 1))
+    assert len(fitted.acc_) == len(fitted.detectors_) == len(fitted.mu_)
 
 
 def test_selection_by_auc_picks_the_best_auc_and_then_its_best_threshold(fitted, flip_segments):
