@@ -438,16 +438,26 @@ class FluidWorld:
         k = int(m.sum())
         if k == 0:
             return 0
-        keep = ~m
-        x, v = self._st.x.to_numpy(), self._st.v.to_numpy()
-        nk = self._n - k
-        x[:nk] = x[: self._n][keep]
-        v[:nk] = v[: self._n][keep]
-        self._st.x.from_numpy(x)
-        self._st.v.from_numpy(v)
-        self._n = nk
+        self._rearrange(np.flatnonzero(~m))
+        self._n -= k
         self._xv = None
         return k
+
+    def _rearrange(self, order: np.ndarray) -> None:
+        """Move the state a particle carries from step to step (position, velocity, pressure, the
+        DFSPH solves' warm starts) so that slot k holds particle ``order[k]``; the slots after
+        ``len(order)`` are cleared, so that a particle emitted there starts without another's
+        pressure or warm start."""
+        st, k = self._st, len(order)
+        for field in (st.x, st.v, st.p):
+            a = field.to_numpy()
+            a[:k] = a[order]
+            a[k:] = 0.0
+            field.from_numpy(a)
+        ks = st.kstore.to_numpy()  # (2, capacity)
+        ks[:, :k] = ks[:, order]
+        ks[:, k:] = 0.0
+        st.kstore.from_numpy(ks)
 
     # ------------------------------------------------------------------ read back
     def positions(self) -> np.ndarray:
@@ -598,16 +608,11 @@ class FluidWorld:
     def _reorder(self) -> None:
         """Sort the particles by grid cell so that neighbours are close in memory (cache locality);
         the order of positions() may change between steps (the kitchen never tracks indices)."""
-        st, n = self._st, self._n
-        x, v, p = st.x.to_numpy(), st.v.to_numpy(), st.p.to_numpy()
-        cell = np.floor((x[:n] - np.array(self.config.domain_min)) / self.support_radius).astype(np.int64)
+        x = self._st.x.to_numpy()[: self._n]
+        cell = np.floor((x - np.array(self.config.domain_min)) / self.support_radius).astype(np.int64)
         d = np.array(self.config.grid_dims, dtype=np.int64)
         key = (cell[:, 2] * d[1] + cell[:, 1]) * d[0] + cell[:, 0]
-        order = np.argsort(key, kind="stable")
-        x[:n], v[:n], p[:n] = x[order], v[order], p[order]
-        st.x.from_numpy(x)
-        st.v.from_numpy(v)
-        st.p.from_numpy(p)
+        self._rearrange(np.argsort(key, kind="stable"))
 
     def _advance_bodies(self, dt: float) -> None:
         for body in self._bodies:

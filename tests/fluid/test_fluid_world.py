@@ -167,3 +167,33 @@ def test_static_box_friction_is_one_number_or_one_per_face_of_a_container():
         with pytest.raises(ValueError, match="friction"):
             w.add_static_box_boundary(lo, hi, inside=inside, friction=bad)
     assert w.add_static_box_boundary(lo, hi, inside=True, friction=(1, 1, 0, 0, 1, 1)) == 0
+
+
+def test_sorting_and_removing_particles_carries_their_warm_starts_along():
+    """The cell sort (every step above a few thousand particles) and remove() move each particle's
+    pressure and DFSPH warm starts with it, and a particle emitted into a freed slot starts from
+    none: a warm start left behind would kick another particle with this one's pressure."""
+    w = FluidWorld(small_config(solver=fluid.SolverKind.DFSPH, preset=presets.WATER))
+    w.add_static_box_boundary((-0.05, -0.05, 0.0), (0.05, 0.05, 0.1), inside=True)
+    n = w.emit_box((-0.02, -0.02, 0.0), (0.02, 0.02, 0.03))
+    for _ in range(5):
+        w.step(1 / 240)
+    st = w._st
+
+    def carried():
+        """Each particle's (pressure, both warm starts), keyed by its exact position."""
+        x, p, ks = st.x.to_numpy()[:n], st.p.to_numpy()[:n], st.kstore.to_numpy()[:, :n]
+        return {tuple(x[k]): (p[k], ks[0, k], ks[1, k]) for k in range(len(x))}
+
+    before = carried()
+    warm = sum(ks > 0 for _, _, ks in before.values())
+    assert len(before) == n and warm > n // 4  # the compressed part of the column has warm starts
+    w._reorder()
+    assert carried() == before
+    gone = np.zeros(n, dtype=bool)
+    gone[::3] = True
+    n -= w.remove(gone)
+    after = carried()
+    assert len(after) == n and all(after[key] == before[key] for key in after)
+    w.emit_points(np.array([[0.04, 0.04, 0.08]]))
+    assert st.p.to_numpy()[n] == 0.0 and np.all(st.kstore.to_numpy()[:, n] == 0.0)
