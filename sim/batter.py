@@ -10,7 +10,9 @@ over the next physics steps, so a full cup is heavier and sloshing batter pushes
 
 Particles are counted (once per command step) as in the cup (inside its cylinder), on the griddle
 (over the griddle, below ``ON_GRIDDLE_HEIGHT``), spilled (below the griddle top outside it: they are
-removed from the fluid and counted) or in flight (the rest).
+removed from the fluid and counted) or in flight (the rest, where faster than ``SLEEP_SPEED``: slower
+ones cling, to the cup's outside or the griddle's edge, and would otherwise hold off the settling
+while the fluid sleeps).
 """
 
 from __future__ import annotations
@@ -192,14 +194,14 @@ class Batter:
     def counts(self) -> tuple[int, int, int, int, float]:
         """(in cup, on griddle, spilled so far, in flight, mean speed on the griddle m/s); removes the
         newly spilled particles from the fluid."""
-        p, in_cup, on_griddle, spilled = self._classify()
+        _, in_cup, on_griddle, spilled = self._classify()
         if np.any(spilled):
             self.spilled += self.world.remove(spilled)
-            p, in_cup, on_griddle, _ = self._classify()
-        v = self.world.velocities()
-        speed = float(np.linalg.norm(v[on_griddle], axis=1).mean()) if np.any(on_griddle) else 0.0
-        n_cup, n_g = int(in_cup.sum()), int(on_griddle.sum())
-        return n_cup, n_g, self.spilled, len(p) - n_cup - n_g, speed
+            _, in_cup, on_griddle, _ = self._classify()
+        speeds = np.linalg.norm(self.world.velocities(), axis=1)
+        speed = float(speeds[on_griddle].mean()) if np.any(on_griddle) else 0.0
+        in_flight = int(np.sum(~in_cup & ~on_griddle & (speeds >= SLEEP_SPEED)))
+        return int(in_cup.sum()), int(on_griddle.sum()), self.spilled, in_flight, speed
 
     def positions(self) -> np.ndarray:
         """All particle positions (n, 3) m, world frame (for a viewer)."""

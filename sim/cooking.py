@@ -114,7 +114,8 @@ class SettleClock:
     def ready(self, t: float, mean_speed: float, on_griddle: int, in_flight: int, in_cup: int) -> bool:
         """True when the batter (``on_griddle`` particles, mean speed m/s) should become a pancake.
 
-        Settled means: (almost) nothing in flight (a few drops may cling to the cup's outside), the
+        Settled means: (almost) nothing in flight (batter clinging to the cup or the griddle's edge is
+        not in flight, see :mod:`sim.batter`), the
         cup's content unchanged (no pour under way) and the batter on the griddle slower than
         ``settle_speed``, all for ``settle_time``.
         """
