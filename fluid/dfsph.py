@@ -2,9 +2,16 @@
 
 Per substep (B&K 2017, Alg. 2, with the step's loop rotated so the neighbour search comes first):
 neighbour lists, density (eq. 4 of the paper) and the factor ``alpha_i``; the *divergence* solve
-makes the velocity field divergence-free (``D rho / D t = 0``); non-pressure forces (gravity, surface
-tension, implicit viscosity, shared with WCSPH) give ``v*``; the *constant-density* solve corrects
-``v*`` so the density predicted at the end of the substep is ``rho0``; then ``x += dt v``. Both solves
+makes the velocity field divergence-free (``D rho / D t = 0``); the explicit non-pressure forces
+(gravity, surface tension, shared with WCSPH) give ``v*``; the *constant-density* solve corrects
+``v*`` so the density predicted at the end of the substep is ``rho0``; the implicit viscosity (shared
+with WCSPH) acts on that velocity; then ``x += dt v``. B&K solve the viscosity with the other
+non-pressure forces, before the density solve; it then acts on ``v*``, which holds the substep's
+gravity before the pressure cancels it, and the no-slip walls' drag on that velocity carries weight:
+in a resting 8 cm column the pressure forces across a horizontal plane carried only 0.80 of the
+weight above it (at DFSPH's 4 ms substeps; the rest hung on the side walls). After the density solve
+they carry all of it, and the next substep's divergence solve takes up the divergence the viscosity
+leaves. Both solves
 are Jacobi iterations whose per-particle stiffness is ``kappa_i = alpha_i * error_i / dt^k`` with
 
     alpha_i = rho_i / (|sum_j m_j grad W_ij + sum_b psi_b grad W_ib + G_i|^2 + sum_j |m_j grad W_ij|^2)
@@ -21,8 +28,9 @@ density a solve predicts for the end of the substep is the one the next summatio
 error left follows the tolerance. The *kick* applies the gradient of ``FluidConfig.dfsph_gradient``:
 poly6, the same (a symmetric system, the fewest iterations, but close pairs barely repel, so flows
 clump: a resting 8 cm column packs 3-5 % dense at the floor and its pressure at depth reads
-0.63-0.94 of hydrostatic), or spiky (the default), as for the paper's pressure force (eq. 5): pairs
-repel at any distance and the column holds its height. The factor then pairs the two,
+0.63-0.94 of hydrostatic), or spiky (the default), as for the paper's pressure force (eq. 5) and
+calibrated to the lattice as WCSPH's (``fluid.forces.pressure_grad``, so that ``p = kappa rho`` is
+the pressure of the same force): pairs repel at any distance and the column holds its height. The factor then pairs the two,
 ``alpha_i = rho_i / (S_kick . S_rate + sum_j m_j^2 grad W^kick_ij . grad W^rate_ij)`` with S the
 sums above; the system is not symmetric, but both gradients of a pair point along ``x_i - x_j``,
 so every term of the diagonal is positive and the Jacobi iteration converges as before. (A rate
@@ -78,8 +86,8 @@ KICK_SHARE = 0.7
 def _grad(st: ti.template(), r: vec3, h: ti.f32) -> vec3:
     """The kick's kernel gradient (FluidConfig.dfsph_gradient) [1/m^4]."""
     g = ti.Vector([0.0, 0.0, 0.0])
-    if ti.static(st.dfsph_spiky):  # noqa: SIM108 (a compile-time branch: only one side is compiled)
-        g = spiky_grad(r, r.norm(), h)
+    if ti.static(st.dfsph_spiky):
+        g = st.grad_scale * spiky_grad(r, r.norm(), h)
     else:
         g = poly6_grad(r, r.dot(r), h)
     return g
@@ -197,7 +205,15 @@ def _kick(st: ti.template(), i: ti.i32, dt: ti.f32, wscale: ti.f32):
             st.body_force[body] += f_body
             st.body_torque[body] += (st.bx[b] - st.body_cur[body]).cross(f_body)
         dv -= ki * st.gwall[i]
-    st.v[i] += dt * dv
+    v = st.v[i] + dt * dv
+    if st.gwall_rate[i].norm_sqr() > 0.0:
+        # Land where the integrator's safety net (stages.project) will put the particle, so that the
+        # rate the solve measures is that of the motion that happens (as PCISPH's predictor does).
+        # A resting column's floor layer sits on the net (fluid.walls): a solve that expected it to
+        # sink on left the layer above it 10 % dense.
+        x_next, _v = stages.project(st, xi + dt * v, v)
+        v = (x_next - xi) / dt
+    st.v[i] = v
 
 
 @ti.func
@@ -238,7 +254,9 @@ class DFSPHSolver(WCSPHSolver):
     ):
         super().__init__(st, viscosity)
         off = lattice_offsets(spacing, st.h)
-        g = st.mass * (spiky_grad_np(off, st.h) if st.dfsph_spiky else poly6_grad_np(off, st.h))
+        g = st.mass * (
+            st.grad_scale * spiky_grad_np(off, st.h) if st.dfsph_spiky else poly6_grad_np(off, st.h)
+        )
         self.den_floor = DEN_FLOOR * float(np.sum(g * st.mass * poly6_grad_np(off, st.h)))  # [kg^2/m^8]
         self.tolerance = tolerance
         self.divergence_tolerance = divergence_tolerance
@@ -290,22 +308,30 @@ class DFSPHSolver(WCSPHSolver):
         return self._residuals(n, dt, density)
 
     @ti.kernel
-    def _forces(self, n: ti.i32, dt: ti.f32, weight: ti.f32):
-        """Store the divergence solve's stiffness; the explicit non-pressure forces give u*, the
-        start of the implicit viscosity solve."""
+    def _forces(self, n: ti.i32, dt: ti.f32, weight: ti.f32, wscale: ti.f32) -> ti.f32:
+        """Store the divergence solve's stiffness; the explicit non-pressure forces give v*; the
+        density solve's warm start and residual."""
         st = self.st
         ti.loop_config(serialize=st.serial)
         for i in range(n):
             st.kstore[0, i] = st.ksum[i] * dt * dt
-            a = forces_at(st, i, False, weight, dt)
-            vs = st.v[i] + dt * a
-            st.vstar[i] = vs
-            st.vvis[i] = vs
+            st.v[i] += dt * forces_at(st, i, False, weight, dt)
+        return self._warm(n, dt, wscale, 1, True)
 
     @ti.kernel
-    def _viscous_velocity(self, n: ti.i32, dt: ti.f32, weight: ti.f32, wscale: ti.f32) -> ti.f32:
-        """Take the viscosity solve's velocity (its reaction to the bodies); the density solve's warm
-        start and residual."""
+    def _viscous_start(self, n: ti.i32, dt: ti.f32):
+        """Store the density solve's stiffness; its velocity is the viscosity solve's start."""
+        st = self.st
+        ti.loop_config(serialize=st.serial)
+        for i in range(n):
+            st.kstore[1, i] = st.ksum[i] * dt * dt
+            st.vstar[i] = st.v[i]
+            st.vvis[i] = st.v[i]
+
+    @ti.kernel
+    def _finish_dfsph(self, n: ti.i32, dt: ti.f32, weight: ti.f32) -> ti.f32:
+        """Take the viscosity solve's velocity (its reaction to the bodies), record the pressure,
+        integrate."""
         st = self.st
         ti.loop_config(serialize=st.serial)
         for i in range(n):
@@ -313,16 +339,8 @@ class DFSPHSolver(WCSPHSolver):
             if st.bnbc[i] > 0:
                 viscosity_reaction(st, i, vi, weight)
             st.v[i] = vi
-        return self._warm(n, dt, wscale, 1, True)
-
-    @ti.kernel
-    def _finish_dfsph(self, n: ti.i32, dt: ti.f32) -> ti.f32:
-        st = self.st
-        ti.loop_config(serialize=st.serial)
-        for i in range(n):
-            st.kstore[1, i] = st.ksum[i] * dt * dt
             # the pressure both solves applied: p = kappa rho (their update is eq. 5's symmetric form)
-            st.p[i] = (st.kstore[0, i] / (dt * dt) + st.ksum[i]) * st.rho[i]
+            st.p[i] = (st.kstore[0, i] + st.kstore[1, i]) / (dt * dt) * st.rho[i]
             stages.integrate(st, i, dt, ti.Vector([0.0, 0.0, 0.0]), st.rho[i])
         return stages.finish_substep(st, n)
 
@@ -341,9 +359,9 @@ class DFSPHSolver(WCSPHSolver):
         wscale = weight / dt
         err = self._lists(n, nb, dt, tau, wscale)
         it = self._solve(err, n, dt, wscale, self.divergence_tolerance, False)
-        self._forces(n, dt, weight)
-        self.viscosity.solve(n, dt)
-        err = self._viscous_velocity(n, dt, weight, wscale)
+        err = self._forces(n, dt, weight, wscale)
         it += self._solve(err, n, dt, wscale, self.tolerance, True)
+        self._viscous_start(n, dt)
+        self.viscosity.solve(n, dt)
         self.last_iterations += it
-        return self._finish_dfsph(n, dt)
+        return self._finish_dfsph(n, dt, weight)

@@ -140,10 +140,11 @@ class FluidWorld:
         # Mass such that a particle inside a full emission lattice has exactly rho0 (eq. 4).
         lattice_w = poly6_np(np.linalg.norm(lattice_offsets(cfg.spacing, h), axis=1), h).sum()
         self._mass = float(pre.rest_density / lattice_w)
+        # the pressure force's spiky gradient is this times the kernel's (fluid.forces.pressure_grad) [1]
+        self.pressure_gradient_scale = _gradient_scale(cfg.spacing, h, lattice_w)
         self._st = FluidState(
-            cfg, self._mass, _wall_scale(cfg.spacing, h, lattice_w), _gradient_scale(cfg.spacing, h, lattice_w),
-            self.arch,
-        )  # fmt: skip
+            cfg, self._mass, _wall_scale(cfg.spacing, h, lattice_w), self.pressure_gradient_scale, self.arch
+        )
         visc = (cfg.viscosity_solver, cfg.viscosity_tolerance, cfg.viscosity_max_iterations)
         if cfg.solver is SolverKind.WCSPH:
             self._solver: WCSPHSolver = WCSPHSolver(self._st, visc)

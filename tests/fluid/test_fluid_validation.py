@@ -7,9 +7,11 @@ Martin & Moyce (1952) is in test_fluid_dambreak.py.
 import numpy as np
 import pytest
 from fluid_helpers import small_config, water
+from scipy.spatial import cKDTree
 
 import fluid
 from fluid import FluidConfig, FluidWorld, SolverKind, presets
+from fluid.kernels import poly6_grad_np, spiky_grad_np
 from fluid.validation import principal_axes_ratio
 
 G = 9.81
@@ -129,8 +131,8 @@ def test_dfsph_resting_cube_at_a_tight_tolerance_stays_below_the_free_fall_speed
 
 def test_hydrostatic_column_dfsph():
     """DFSPH holds the column at rest density with the pressure at depth of hydrostatics (the
-    stiffness kappa is its pressure divided by rho, after Bender & Koschier 2015). Measured: 0.89,
-    0.94, 0.96, 1.06 (with the poly6 gradient the column clumps at the floor and sinks: 0.63-0.94)."""
+    stiffness kappa is its pressure divided by rho, after Bender & Koschier 2015). Measured: 1.04,
+    1.04, 1.05, 1.12 (with the poly6 gradient the column clumps at the floor and sinks: 0.63-0.94)."""
     res = _hydrostatic(SolverKind.DFSPH, 0.0025, 0.04, 0.08, t_end=0.35, t_avg=0.1)
     assert abs(res["bulk_error"]) <= 0.01, res
     assert np.all(np.abs(res["pressure_ratio"] - 1.0) <= PRESSURE_TOLERANCE), res
@@ -155,26 +157,13 @@ def test_walls_hold_a_resting_column_off_the_safety_net(solver):
     assert on_net == 0, f"{on_net} of {w.num_particles} particles rest on the safety net"
 
 
-@pytest.mark.parametrize(
-    "solver",
-    [
-        SolverKind.WCSPH,
-        SolverKind.PCISPH,
-        pytest.param(
-            SolverKind.DFSPH,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="known fault: DFSPH leaves the layers next to the floor 4-10 % compressed, "
-                "where WCSPH and PCISPH hold them at rest density",
-            ),
-        ),
-    ],
-)
+@pytest.mark.parametrize("solver", [SolverKind.WCSPH, SolverKind.PCISPH, SolverKind.DFSPH])
 def test_resting_column_is_at_rest_density_next_to_the_floor(solver):
     """The bulk check above leaves out a support radius next to the walls; this one looks there.
     Away from the side walls, the particles within a support radius of the floor should be within
-    1 % of rest density after 0.35 s. Measured: WCSPH +0.20 %, PCISPH +0.02 %; DFSPH +6.96 % (+4 %
-    in the floor layer, which rests on the safety net, and +10 % in the layer above it)."""
+    1 % of rest density after 0.35 s. Measured: WCSPH +0.20 %, PCISPH +0.02 %, DFSPH +0.24 % (+6.96 %
+    while its solve expected the floor layer, which rests on the safety net, to sink on: the layer
+    above was left 10 % dense)."""
     w, _ = _column(solver, 0.0025, 0.04, 0.08)
     for _ in range(84):
         w.step(1 / 240)
@@ -183,6 +172,58 @@ def test_resting_column_is_at_rest_density_next_to_the_floor(solver):
     near_floor = inner & (x[:, 2] < h)
     error = w.densities()[near_floor].mean() / w.rest_density - 1.0
     assert near_floor.sum() >= 16 and abs(error) <= 0.01, f"{100 * error:+.2f} % over {near_floor.sum()}"
+
+
+def _pressure_force_across(w: FluidWorld, z0: float) -> float:
+    """Upward force [N] the fluid below the plane z = z0 exerts on the fluid above it through the
+    solver's pressure force, summed over the pairs the plane separates: eq. (5)'s
+    ``m^2 (p_i/rho_i^2 + p_j/rho_j^2) s grad W_spiky`` for WCSPH and DFSPH (whose kick has that form,
+    with p = kappa rho), ``m^2 (p_i + p_j)/rho0^2 grad W_poly6`` for PCISPH (fluid.forces)."""
+    x, p, rho, m, h = w.positions(), w.pressures(), w.densities(), w.particle_mass, w.support_radius
+    pairs = np.array(sorted(cKDTree(x).query_pairs(h)))
+    i, j = np.where((x[pairs[:, 0], 2] > x[pairs[:, 1], 2])[:, None], pairs, pairs[:, ::-1]).T  # i above j
+    cross = (x[i, 2] > z0) & (x[j, 2] <= z0)
+    i, j = i[cross], j[cross]
+    if w.config.solver is SolverKind.PCISPH:
+        push = (p[i] + p[j]) / w.rest_density**2 * poly6_grad_np(x[i] - x[j], h)[:, 2]
+    else:
+        q = p / rho**2
+        push = (q[i] + q[j]) * w.pressure_gradient_scale * spiky_grad_np(x[i] - x[j], h)[:, 2]
+    return float(-m * m * np.sum(push))  # the gradients point from i to j, down
+
+
+@pytest.mark.parametrize(
+    "solver",
+    [
+        SolverKind.WCSPH,
+        SolverKind.DFSPH,
+        pytest.param(
+            SolverKind.PCISPH,
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="known fault: the pressure forces across a plane carry only 0.91-0.93 of a "
+                "resting PCISPH column's weight",
+            ),
+        ),
+    ],
+)
+def test_pressure_carries_a_resting_columns_weight(solver):
+    """At rest the pressure forces across a horizontal plane carry the weight of the fluid above it,
+    within 5 %, at six heights through the column after 0.35 s; the no-slip side walls carry none of
+    it. Measured: WCSPH 1.00, DFSPH 1.01 (a diagnostic read 0.80 while its viscosity acted on the
+    velocity gravity gave before the density solve), PCISPH 0.91-0.93 (at the positions, not the
+    predicted positions its force is evaluated at)."""
+    w, _ = _column(solver, 0.0025, 0.04, 0.08)
+    for _ in range(84):
+        w.step(1 / 240)
+    z = w.positions()[:, 2]
+    for level in (2, 4, 6, 8, 10, 12):
+        z0 = (level + 0.5) * w.spacing
+        weight = w.particle_mass * G * np.sum(z > z0)
+        ratio = _pressure_force_across(w, z0) / weight
+        assert abs(ratio - 1.0) <= 0.05, (
+            f"plane {level + 0.5} spacings up: pressure force / weight {ratio:.3f}"
+        )
 
 
 @pytest.mark.slow
