@@ -1,9 +1,11 @@
 """Predictive-corrective incompressible SPH (Solenthaler & Pajarola 2009), the paper's future work.
 
-Per substep: non-pressure accelerations from the shared force pass; then iterate (S&P 2009, Alg. 1):
-predict positions with the current pressure acceleration, predict the density there, correct
-``p += delta (rho* - rho0)``, recompute the pressure acceleration, until the mean compression is
-below the tolerance. The pressure starts from a share of the previous substep's (a warm start, as
+Per substep: the explicit non-pressure accelerations from the shared force pass; then iterate (S&P
+2009, Alg. 1): predict positions with the current pressure acceleration, predict the density there,
+correct ``p += delta (rho* - rho0)``, recompute the pressure acceleration, until the mean compression
+is below the tolerance; then the implicit viscosity (shared with WCSPH) acts on the velocity the
+pressure leaves, as in DFSPH (fluid.dfsph: before the pressure, the no-slip walls' drag on the
+substep's gravity carries a share of a resting column's weight). The pressure starts from a share of the previous substep's (a warm start, as
 in IISPH and DFSPH): S&P start from p = 0, which needs as many iterations as a column has particle
 layers just to rebuild the hydrostatic pressure. ``delta`` (S&P 2009, eq. 8) is precomputed for a particle with a
 filled neighbourhood on the emission lattice; here it is evaluated per particle (walls make the
@@ -87,7 +89,7 @@ class PCISPHSolver(WCSPHSolver):
         st = self.st
         ti.loop_config(serialize=st.serial)
         for i in range(n):
-            vi = st.vvis[i]  # velocity with all non-pressure forces
+            vi = st.vvis[i]  # velocity with the explicit non-pressure forces
             st.acc[i] = (vi - st.v[i]) / dt
             st.xp[0, i], _ = stages.project(st, st.x[i] + dt * vi, vi)
             diag = ti.max(pcisph_diagonal(st, i), self.bulk_diagonal)
@@ -121,14 +123,25 @@ class PCISPHSolver(WCSPHSolver):
         return e_mean
 
     @ti.kernel
+    def _viscous_start(self, n: ti.i32, dt: ti.f32):
+        """The velocity with the pressure: the viscosity solve's start."""
+        st = self.st
+        ti.loop_config(serialize=st.serial)
+        for i in range(n):
+            vs = st.v[i] + dt * (st.acc[i] + st.ap[i])
+            st.vstar[i] = vs
+            st.vvis[i] = vs
+
+    @ti.kernel
     def _finish_pcisph(self, n: ti.i32, par: ti.i32, dt: ti.f32, weight: ti.f32) -> ti.f32:
         st = self.st
         ti.loop_config(serialize=st.serial)
         for i in range(n):
+            vi = st.vvis[i]
             if st.bnbc[i] > 0:
-                viscosity_reaction(st, i, st.vvis[i], weight)
+                viscosity_reaction(st, i, vi, weight)
                 self._boundary_reaction(i, par, weight)
-            stages.integrate(st, i, dt, st.acc[i] + st.ap[i], st.rho[i])
+            stages.integrate(st, i, dt, (vi - st.v[i]) / dt, st.rho[i])
         return stages.finish_substep(st, n)
 
     @ti.func
@@ -152,7 +165,6 @@ class PCISPHSolver(WCSPHSolver):
         The loop stops at the tolerance or at the iteration limit (as in S&P 2009).
         """
         self._prepare(n, nb, dt, tau, weight)
-        self.viscosity.solve(n, dt)
         self._start(n, dt, self.warm_share(dt))
         self.last_dt = dt
         par, it, best = 1, 0, float("inf")
@@ -167,6 +179,8 @@ class PCISPHSolver(WCSPHSolver):
             best = min(best, err)
             par = 1 - par
         self.last_iterations += it
+        self._viscous_start(n, dt)
+        self.viscosity.solve(n, dt)
         res = self._finish_pcisph(n, par, dt, weight)
         if self.diverged:  # do not warm-start the next substep from a pressure that was amplifying
             self._reset_pressure(n)

@@ -192,27 +192,13 @@ def _pressure_force_across(w: FluidWorld, z0: float) -> float:
     return float(-m * m * np.sum(push))  # the gradients point from i to j, down
 
 
-@pytest.mark.parametrize(
-    "solver",
-    [
-        SolverKind.WCSPH,
-        SolverKind.DFSPH,
-        pytest.param(
-            SolverKind.PCISPH,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="known fault: the pressure forces across a plane carry only 0.91-0.93 of a "
-                "resting PCISPH column's weight",
-            ),
-        ),
-    ],
-)
+@pytest.mark.parametrize("solver", [SolverKind.WCSPH, SolverKind.PCISPH, SolverKind.DFSPH])
 def test_pressure_carries_a_resting_columns_weight(solver):
     """At rest the pressure forces across a horizontal plane carry the weight of the fluid above it,
     within 5 %, at six heights through the column after 0.35 s; the no-slip side walls carry none of
-    it. Measured: WCSPH 1.00, DFSPH 1.01 (a diagnostic read 0.80 while its viscosity acted on the
-    velocity gravity gave before the density solve), PCISPH 0.91-0.93 (at the positions, not the
-    predicted positions its force is evaluated at)."""
+    it. Measured: WCSPH 1.00, DFSPH 1.01, PCISPH 0.95-0.99 (at the positions, not the predicted
+    positions its force is evaluated at). While the viscosity of DFSPH and PCISPH acted on the
+    velocity gravity gave before the pressure solve, they read 0.80 and 0.91-0.93."""
     w, _ = _column(solver, 0.0025, 0.04, 0.08)
     for _ in range(84):
         w.step(1 / 240)
