@@ -21,7 +21,8 @@ max(rho/rho0 - 1, 0), the average density error SPlisHSPlasH's ``maxError`` boun
 literature reports), the surge front at the end (``fluid.validation.surge_front``, as the Martin &
 Moyce test measures it [m]: both codes must simulate the same flow), and the threads. The iterative
 solvers (PCISPH, DFSPH, both codes) run at each ``--tolerances`` value (mean relative density error
-a solve leaves: ours ``*_tolerance``, SPlisHSPlasH ``maxError`` in per cent), and the ratio is given
+a solve leaves: ours ``*_tolerance``, SPlisHSPlasH ``maxError`` in per cent; DFSPH's divergence solve
+at both codes' default, 0.1 %), and the ratio is given
 at equal accuracy: the fastest run of each code whose error is within a bar (max error 1, 2, 3 %;
 mean compression 1, 0.1 %), so a fast but compressed run never counts against an accurate one.
 Timings on a shared machine are noisy: rerun before trusting a ratio. Not a test.
@@ -49,6 +50,9 @@ RHO0 = 1000.0
 VISCOSITY = 0.5
 SPLASH_METHODS = {"WCSPH": 0, "PCISPH": 1, "DFSPH": 4}
 POUR_RATE_HZ = 60  # the kitchen steps its batter once per 60 Hz command (sim.batter) [Hz]
+# DFSPH's divergence solve, both codes: mean relative density change per substep (SPlisHSPlasH's
+# maxErrorV, in per cent there; the default of both) [1]. The density solve runs at each tolerance.
+DIVERGENCE_TOLERANCE = 0.001
 EQUAL_ACCURACY_BARS = {"max_err": (0.01, 0.02, 0.03), "mean_err": (0.01, 0.001)}  # [1]
 ERROR_NAMES = {"max_err": "max density error", "mean_err": "mean compression"}
 
@@ -86,7 +90,7 @@ def worker_ours(solver: str, n: int, t_end: float, tol: float, frame_dt: float =
         boundary_capacity=16,
         pcisph_tolerance=tol,
         dfsph_tolerance=tol,  # as SPlisHSPlasH's maxError (there in per cent)
-        dfsph_divergence_tolerance=tol,
+        dfsph_divergence_tolerance=DIVERGENCE_TOLERANCE,
         max_dt=0.005 if solver == "dfsph" else 1 / 240,  # SPlisHSPlasH's cflMaxTimeStepSize
     )
     w = FluidWorld(cfg)
@@ -140,7 +144,10 @@ def worker_splash(method: str, n: int, t_end: float, tol: float) -> dict:
     tmp = tempfile.mkdtemp(prefix="splash_bench_")
     box_obj = os.path.join(tmp, "UnitBox.obj")
     _unit_box_obj(box_obj)
-    solver_block = {"maxIterations": 100, "maxError": 100 * tol, "stiffness": 50000, "exponent": 7}
+    solver_block = {
+        "maxIterations": 100, "maxError": 100 * tol, "maxErrorV": 100 * DIVERGENCE_TOLERANCE,
+        "stiffness": 50000, "exponent": 7,
+    }  # fmt: skip
     scene = {
         "Configuration": {
             "particleRadius": r,
