@@ -15,10 +15,11 @@ the 2k run's max-error spikes, so the plain sum stays. A solid uses the plane of
 feature. Particles that still cross a wall are projected back onto ``FluidConfig.wall_margin`` and
 lose their velocity into the wall. That is meant as a safety net, but a resting column's floor
 layer in fact rests on it (a known fault, kept in view by ``tests/fluid/test_fluid_validation.py::test_walls_hold_a_resting_column_off_the_safety_net``):
-for WCSPH and DFSPH a wall pushes with the particle's own pressure alone, and its gradient next to a
-face is 0.88 of the missing half lattice's, so the pair terms of the fluid above push harder. The
-PCISPH and DFSPH solves therefore move particles where the net will put them, so that the density
-they predict is the one that follows.
+for WCSPH and DFSPH a wall pushes with the particle's own pressure alone, and its gradient half a
+spacing from a face is 0.88 of the missing half lattice's (``rho0 s A_spiky(d)`` against
+``sum_j m grad W_spiky`` over the lattice beyond the face), so the pair terms of the fluid above push
+harder. The PCISPH and DFSPH solves therefore move particles where the net will put them, so that
+the density they predict is the one that follows.
 """
 
 import numpy as np
