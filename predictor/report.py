@@ -184,7 +184,8 @@ def write_report(
         + (
             ""
             if full_model.false_alarm_budget is None
-            else f", among thresholds alarming on at most {_pct(full_model.false_alarm_budget)} of successes"
+            else f"; the threshold catching the most failures among those alarming on at most "
+            f"{_pct(full_model.false_alarm_budget)} of successes"
         )
         + ")",
         "",

@@ -94,12 +94,14 @@ def check_false_alarm_budget(budget: float | None) -> None:
 def best_threshold(
     scores: np.ndarray, failed: np.ndarray, false_alarm_budget: float | None = None
 ) -> tuple[float, float]:
-    """The threshold on per-segment maximum scores with the best balanced accuracy of
-    ``score > threshold`` predicting failure, and that balanced accuracy.
+    """The threshold on per-segment maximum scores for ``score > threshold`` predicting failure,
+    and its balanced accuracy.
 
-    ``false_alarm_budget`` (a rate in [0, 1]) keeps only thresholds that alarm on at most that
-    fraction of the successes (a Neyman-Pearson operating point: a live alert on a flip that is
-    going well costs the player more than a missed one); None puts no bound.
+    Without a budget: the threshold with the best balanced accuracy. With ``false_alarm_budget`` (a
+    rate in [0, 1]): the Neyman-Pearson operating point, the threshold that catches the most
+    failures among those that alarm on at most that fraction of the successes (of those, the one
+    with the fewest false alarms): the budget a game can afford is spent on catching failures, as a
+    live alert on a flip that is going well costs the player more than a missed one.
     Candidates are midpoints between consecutive distinct scores (and just above the largest,
     which never alarms and so always meets the budget).
     """
@@ -113,9 +115,12 @@ def best_threshold(
     tpr = (pred & failed).sum(axis=1) / max(failed.sum(), 1)
     tnr = (~pred & ~failed).sum(axis=1) / max((~failed).sum(), 1)
     bal = 0.5 * (tpr + tnr)
-    if false_alarm_budget is not None:
-        bal = np.where(1.0 - tnr <= false_alarm_budget + 1e-12, bal, -np.inf)
-    best = int(np.argmax(bal))
+    if false_alarm_budget is None:
+        best = int(np.argmax(bal))
+    else:
+        caught = np.where(1.0 - tnr <= false_alarm_budget + 1e-12, tpr, -1.0)
+        most = np.flatnonzero(caught == caught.max())
+        best = int(most[np.argmax(tnr[most])])
     return float(candidates[best]), float(bal[best])
 
 
@@ -138,9 +143,10 @@ class OutcomePredictor(BaseEstimator):
     elapsed_time : a 19th feature, the seconds since the segment's first frame
         (:func:`predictor.features.with_elapsed_time`), for the HMM and the detectors alike.
     false_alarm_budget : the states, anchor and sigma are chosen as without a bound; the threshold is
-        then the best inner-CV balanced accuracy among those that alarm on at most this fraction of
-        the successes (None: no bound). Choosing the structure under the bound would favour models
-        that merely score the successes low, not those that rank failures above them.
+        then the one that catches the most failures in inner CV among those that alarm on at most
+        this fraction of the successes (:func:`best_threshold`; None: no bound, the best balanced
+        accuracy). Choosing the structure under the bound would favour models that merely score the
+        successes low, not those that rank failures above them.
     vote : ``"hard"`` (0/1, the paper's) or ``"soft"`` (failure probability) per detector.
     anchors, sigma_factors : the grid for the time prior (sigma = factor x mean state duration).
     cv_splits : grouped folds for every inner choice. frame_stride : keep every n-th training frame.

@@ -58,7 +58,8 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--false-alarm-budget",
         type=float,
-        help="the threshold alarms on at most this fraction of the successes in inner CV (default: no bound)",
+        help="the threshold catching the most failures among those alarming on at most this fraction "
+        "of the successes in inner CV (default: no bound, the best balanced accuracy)",
     )
 
 

@@ -144,6 +144,13 @@ def test_a_false_alarm_budget_trades_recall_for_fewer_alarms_on_successes():
     assert alarms(bounded) == (1, 4) and bal == pytest.approx(0.8)
     never, bal = best_threshold(scores, failed, false_alarm_budget=0.0)
     assert alarms(never) == (0, 2) and bal == pytest.approx(0.7)
+    # The budget is spent on catching failures (Neyman-Pearson): the best balanced accuracy, 0.9,
+    # alarms on no success but misses the failure at 0.5; two false alarms allowed, it is caught.
+    scores[:] = [0.1, 0.2, 0.3, 0.55, 0.6, 0.5, 0.7, 0.8, 0.9, 0.95]
+    free, bal = best_threshold(scores, failed)
+    assert alarms(free) == (0, 4) and bal == pytest.approx(0.9)
+    spent, bal = best_threshold(scores, failed, false_alarm_budget=0.4)
+    assert alarms(spent) == (2, 5) and bal == pytest.approx(0.8)
     with pytest.raises(ValueError, match="false_alarm_budget"):
         OutcomePredictor(false_alarm_budget=1.5).fit([])
 
