@@ -96,7 +96,8 @@ def worker_ours(solver: str, n: int, t_end: float, tol: float, frame_dt: float =
     w = FluidWorld(cfg)
     w.add_static_box_boundary((0.0, 0.0, 0.0), BOX, inside=True, friction=0.0)
     count = w.emit_box((0.0, 0.0, 0.0), (CUBE, CUBE, CUBE))
-    w.step(1e-5, substeps=1)  # compile outside the timing
+    w.warm_up()  # compile outside the timing, the solves' iterations included
+    w.step(1e-5, substeps=1)
     samples = np.linspace(0, t_end, 6)[1:]
     wall, substeps, t, errs, means = 0.0, 0, 0.0, [], []
     for ts in samples:

@@ -346,6 +346,8 @@ class DFSPHSolver(WCSPHSolver):
 
     def _solve(self, err: float, n: int, dt: float, wscale: float, tol: float, density: bool) -> int:
         it = 0
+        if n == 0:  # FluidWorld.warm_up: compile the iteration too (no error, so the loop would not run)
+            self._iterate(0, dt, wscale, density)
         while it < self.max_iter and (it < self.min_iter or err > tol):
             err = self._iterate(n, dt, wscale, density)
             it += 1

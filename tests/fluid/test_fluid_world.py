@@ -129,6 +129,22 @@ def test_warm_up_compiles_without_changing_the_state():
     assert info.substeps >= 1 and not np.array_equal(w.positions(), x)
 
 
+def test_warm_up_launches_the_dfsph_iterations_of_both_solves():
+    """A world with no error to remove iterates neither solve, so warm_up must launch the iteration
+    kernel (one per solve) itself; otherwise the first pour compiles it mid-step."""
+    w = FluidWorld(small_config(solver=fluid.SolverKind.DFSPH))
+    solver, launched = w._solver, []
+    iterate = solver._iterate
+
+    def spy(n, dt, wscale, density):
+        launched.append(density)
+        return iterate(n, dt, wscale, density)
+
+    solver._iterate = spy
+    w.warm_up()
+    assert sorted(launched) == [False, True]
+
+
 def test_body_pose_moves_on_with_the_body_velocity():
     w = FluidWorld(small_config())
     bid = w.add_rigid_body("paddle", fluid.sample_box_surface((0.01, 0.01, 0.01), w.spacing))
