@@ -7,12 +7,12 @@ makes the velocity field divergence-free (``D rho / D t = 0``); the explicit non
 ``v*`` so the density predicted at the end of the substep is ``rho0``; the implicit viscosity (shared
 with WCSPH) acts on that velocity; then ``x += dt v``. B&K solve the viscosity with the other
 non-pressure forces, before the density solve; it then acts on ``v*``, which holds the substep's
-gravity before the pressure cancels it, and the no-slip walls' drag on that velocity carries weight:
-in a resting 8 cm column the pressure forces across a horizontal plane carried only 0.80 of the
-weight above it (at DFSPH's 4 ms substeps; the rest hung on the side walls). After the density solve
-they carry all of it, and the next substep's divergence solve takes up the divergence the viscosity
-leaves. Both solves
-are Jacobi iterations whose per-particle stiffness is ``kappa_i = alpha_i * error_i / dt^k`` with
+gravity before the pressure cancels it, and the no-slip walls' drag on that velocity carries weight
+(in a resting 8 cm column, at DFSPH's 4 ms substeps, a diagnostic found the pressure forces across a
+horizontal plane carrying 0.80 of the weight above it, the rest hanging on the side walls; after the
+density solve they carry all of it, ``test_pressure_carries_a_resting_columns_weight``). The next
+substep's divergence solve takes up the divergence the viscosity leaves. Both solves are Jacobi
+iterations whose per-particle stiffness is ``kappa_i = alpha_i * error_i / dt^k`` with
 
     alpha_i = rho_i / (|sum_j m_j grad W_ij + sum_b psi_b grad W_ib + G_i|^2 + sum_j |m_j grad W_ij|^2)
 
@@ -30,7 +30,8 @@ poly6, the same (a symmetric system, the fewest iterations, but close pairs bare
 clump: a resting 8 cm column packs 3-5 % dense at the floor and its pressure at depth reads
 0.63-0.94 of hydrostatic), or spiky (the default), as for the paper's pressure force (eq. 5) and
 calibrated to the lattice as WCSPH's (``fluid.forces.pressure_grad``, so that ``p = kappa rho`` is
-the pressure of the same force): pairs repel at any distance and the column holds its height. The factor then pairs the two,
+the pressure of the same force): pairs repel at any distance and the column holds its height. The
+factor then pairs the two,
 ``alpha_i = rho_i / (S_kick . S_rate + sum_j m_j^2 grad W^kick_ij . grad W^rate_ij)`` with S the
 sums above; the system is not symmetric, but both gradients of a pair point along ``x_i - x_j``,
 so every term of the diagonal is positive and the Jacobi iteration converges as before. (A rate
