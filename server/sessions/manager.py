@@ -188,6 +188,14 @@ class Session:
         }
 
 
+def new_control_token() -> str:
+    """A fresh control token: 256 random bits as 64 hex digits.
+
+    Hex, not ``token_urlsafe``: one url-safe token in 64 starts with ``-``, and a bridge given it as
+    ``--token -x...`` reads it as an option and stops ("expected one argument")."""
+    return secrets.token_hex(32)
+
+
 def viewer_url(session_id: str) -> str:
     """The session's viewer page, relative to the app."""
     return f"/viewer/{session_id}/"
@@ -245,7 +253,7 @@ class SessionManager:
         scene = default_config(spec.phase).scene
         session = Session(
             id=secrets.token_hex(8),
-            token=secrets.token_urlsafe(32),
+            token=new_control_token(),
             spec=spec,
             episode_id=new_episode_id(),
             seed=spec.seed if spec.seed is not None else secrets.randbelow(MAX_SEED),

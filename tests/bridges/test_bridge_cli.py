@@ -11,8 +11,9 @@ import threading
 import pytest
 from fake_server import FakeServer
 
-from server.cli import main
+from server.cli import build_parser, main
 from server.protocol import DeviceKind, Pose
+from server.sessions.manager import new_control_token
 
 
 @pytest.mark.parametrize(
@@ -42,6 +43,15 @@ def test_session_and_token_are_required_for_generic_and_replay(capsys):
             main(argv)
         assert info.value.code == 2
     assert "--token" in capsys.readouterr().err
+
+
+def test_every_control_token_the_server_hands_out_passes_as_a_bridge_argument():
+    """A token that began with ``-`` would read as an option (``--token -x...``: "expected one
+    argument"); url-safe tokens did so once in 64 sessions."""
+    for _ in range(500):
+        token = new_control_token()
+        args = build_parser().parse_args(["bridge", "generic", "--session", "s", "--token", token])
+        assert args.token == token
 
 
 SESSION = ("--session", "s1", "--token", "tok")
