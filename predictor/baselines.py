@@ -110,12 +110,26 @@ def numeric_params(params: Mapping[str, Any], prefix: str = "") -> dict[str, flo
 class OracleBaseline(BaseEstimator):
     """Outcome from the hidden player parameters by a random forest (a ceiling, not a detector).
 
-    Fitted attributes: ``param_names_`` (the numeric parameters used), ``model_``.
+    Its threshold on the failure probability follows the detector's rule (:func:`best_threshold` on
+    grouped inner-CV probabilities, with the same ``false_alarm_budget``), so that both rows of the
+    report stand at the same kind of operating point: a fixed 0.5 would compare a ceiling at one
+    false-alarm rate with a detector held to another.
+
+    Fitted attributes: ``param_names_`` (the numeric parameters used), ``model_``, ``threshold_``,
+    ``cv_balanced_accuracy_``.
     """
 
-    def __init__(self, n_estimators: int = 200, random_state: int = 0) -> None:
+    def __init__(
+        self,
+        n_estimators: int = 200,
+        random_state: int = 0,
+        cv_splits: int = 5,
+        false_alarm_budget: float | None = None,
+    ) -> None:
         self.n_estimators = n_estimators
         self.random_state = random_state
+        self.cv_splits = cv_splits
+        self.false_alarm_budget = false_alarm_budget
 
     def _matrix(self, segments: Sequence[SegmentRecord]) -> np.ndarray:
         rows = [numeric_params(s.player_params) for s in segments]
@@ -123,19 +137,38 @@ class OracleBaseline(BaseEstimator):
             [[row.get(name, 0.0) for name in self.param_names_] for row in rows], dtype=np.float64
         )
 
+    def _forest(self, X: np.ndarray, y: np.ndarray) -> RandomForestClassifier:
+        return RandomForestClassifier(
+            n_estimators=self.n_estimators, class_weight="balanced", random_state=self.random_state, n_jobs=1
+        ).fit(X, y)
+
     def fit(self, segments: Sequence[SegmentRecord]) -> OracleBaseline:
         check_training_segments(segments)
+        check_false_alarm_budget(self.false_alarm_budget)
         names = sorted(set().union(*(numeric_params(s.player_params) for s in segments)))
         if not names:
             raise ValueError("oracle: the episodes' player_params hold no numeric parameters")
         self.param_names_ = names
+        X = self._matrix(segments)
         y = np.array([s.failed for s in segments], dtype=np.int64)
-        self.model_ = RandomForestClassifier(
-            n_estimators=self.n_estimators, class_weight="balanced", random_state=self.random_state, n_jobs=1
-        ).fit(self._matrix(segments), y)
+        groups = np.array([s.group for s in segments], dtype=object)
+        proba = np.zeros(len(segments))
+        for train, test in group_folds(groups, self.cv_splits):
+            if np.unique(y[train]).size < 2:  # a fold of one class: its forest knows one answer
+                proba[test] = float(y[train][0])
+                continue
+            proba[test] = self._forest(X[train], y[train]).predict_proba(X[test])[:, 1]
+        self.threshold_, self.cv_balanced_accuracy_ = best_threshold(
+            proba, y.astype(bool), self.false_alarm_budget
+        )
+        self.model_ = self._forest(X, y)
         return self
 
     def predict_proba_failure(self, segments: Sequence[SegmentRecord]) -> np.ndarray:
         """Probability of failure ``(n_segments,)``."""
         check_is_fitted(self, "model_")
         return self.model_.predict_proba(self._matrix(segments))[:, 1]
+
+    def predict_failure(self, segments: Sequence[SegmentRecord]) -> np.ndarray:
+        """Failure predicted ``(n_segments,)`` bool: probability above ``threshold_``."""
+        return self.predict_proba_failure(segments) > self.threshold_

@@ -125,9 +125,14 @@ segment reaches the full vote at some frame: on pour-large the baseline never al
 accuracy, AUC 0.50, ``pancake evaluate`` at 4091f21) and showed nothing. Its detectors'
 probabilities give it a real score."""
 
-THRESHOLD_RELATIONS = {"hmm_detector": "ratio", "no_hmm": "ratio", "prefix_loglik": "offset"}
-"""How each method's scores compare across folds (:attr:`MethodResult.threshold_relation`); the
-oracle's probabilities are absolute."""
+THRESHOLD_RELATIONS = {
+    "hmm_detector": "ratio",
+    "no_hmm": "ratio",
+    "prefix_loglik": "offset",
+    "oracle": "offset",
+}
+"""How each method's scores compare across folds (:attr:`MethodResult.threshold_relation`): the
+oracle's are probabilities, but each fold has its own threshold (:class:`OracleBaseline`)."""
 
 
 def _empty(name: str, segments: Sequence[SegmentRecord], folds) -> MethodResult:
@@ -228,15 +233,20 @@ def cross_validate(
             _record(results["prefix_loglik"], i, prefix.score(seg), prefix.threshold_)
         if "oracle" in results:
             try:
-                oracle = OracleBaseline(random_state=params.get("random_state", 0)).fit(train_segs)
+                oracle = OracleBaseline(
+                    random_state=params.get("random_state", 0),
+                    cv_splits=params.get("cv_splits", 5),
+                    false_alarm_budget=params.get("false_alarm_budget"),
+                ).fit(train_segs)
             except ValueError as exc:
                 notes.append(f"oracle skipped: {exc}")
                 del results["oracle"]
             else:
                 proba = oracle.predict_proba_failure(test_segs)
                 res = results["oracle"]
+                res.thresholds.append(oracle.threshold_)
                 res.episode_score[test] = proba
-                res.y_pred[test] = proba > 0.5
+                res.y_pred[test] = proba > oracle.threshold_
                 res.scores = None
     return Evaluation(
         phase=segments[0].phase.value,

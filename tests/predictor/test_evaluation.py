@@ -6,9 +6,12 @@ import numpy as np
 import pytest
 from conftest import SMALL_PARAMS
 
+from predictor.baselines import OracleBaseline
 from predictor.evaluation import PAPER_TABLE_I, MethodResult, cross_validate, metrics
 from predictor.report import table_i, write_report
+from predictor.segmentation import SegmentRecord
 from predictor.training import OutcomePredictor
+from sim.episode import Phase
 
 FAST = {
     **SMALL_PARAMS,
@@ -76,6 +79,34 @@ def test_table_i_prints_ours_next_to_the_papers():
     assert "| success | 20 | 6 | 20 | 6 |" in text and "| fail | 7 | 12 | 7 | 12 |" in text
     assert text.count("71.1 %") == 2
     assert PAPER_TABLE_I.sum() == 45
+
+
+def _parameter_segments(q: np.ndarray, failed: np.ndarray) -> list[SegmentRecord]:
+    """Segments that carry only what the oracle reads: a hidden parameter q and the outcome."""
+    one = np.zeros((1, 3))
+    return [
+        SegmentRecord(
+            f"e{i}", f"g{i % 4}", Phase.POUR, bool(bad), None, one, one, 60.0, 0, None, {"q": float(qi)}
+        )
+        for i, (qi, bad) in enumerate(zip(q, failed, strict=True))
+    ]
+
+
+def test_the_oracle_puts_its_threshold_where_the_detectors_rule_would():
+    """Failure when q > 0.5 plus noise: without a budget the threshold balances the two errors (new
+    segments far from 0.5 come out right); a tighter false-alarm budget raises it, never lowers it."""
+    rng = np.random.default_rng(3)
+    q = rng.uniform(0.0, 1.0, 400)
+    train = _parameter_segments(q, q + rng.normal(0.0, 0.1, q.size) > 0.5)
+    oracle = OracleBaseline(n_estimators=50).fit(train)
+    probe = _parameter_segments(np.array([0.1, 0.2, 0.8, 0.9]), np.array([False, False, True, True]))
+    assert oracle.predict_failure(probe).tolist() == [False, False, True, True]
+    budgets = (None, 0.3, 0.1, 0.0)
+    thresholds = [
+        OracleBaseline(n_estimators=50, false_alarm_budget=b).fit(train).threshold_ for b in budgets
+    ]
+    assert thresholds[1] <= thresholds[2] <= thresholds[3]
+    assert thresholds[3] > thresholds[0]
 
 
 def test_cross_validation_and_report(flip_segments, tmp_path):
