@@ -8,6 +8,9 @@ a = 2.25 in (their Figure 3). The numbers are the digitisation shipped with PySP
 """
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 # (T, Z) for n^2 = 2, a = 2.25 in (Martin & Moyce 1952, Fig. 3; digitised in pysph db_exp_data.py)
 MARTIN_MOYCE_N2_2 = np.array(
@@ -36,9 +39,12 @@ def martin_moyce(t_min: float = 0.8, t_max: float = 3.3) -> tuple[np.ndarray, np
 def surge_front(positions: np.ndarray, wall_x: float, spacing: float, z_max: float) -> float:
     """Surge front distance from the wall the column stood against [m].
 
-    The front is the largest x among particles on the floor layer (``z < z_max``) that have a
-    neighbour within 1.5 spacings (so a single splashed droplet does not count), plus half a spacing
-    (the particle's own extent).
+    The front is the largest x among the floor layer's particles (``z < z_max``) of the fluid's main
+    body, plus half a spacing (the particle's own extent). The main body is the largest set of
+    particles connected by links shorter than 1.5 spacings. Martin & Moyce read the leading edge of
+    the continuous sheet. Droplets splashed ahead of it, one or a few together, are not that edge:
+    counted, a pair of them flung ahead of a 5 mm dam break moved its front by 8 % from one run to a
+    run that differed only in the rounding of a sum.
 
     Args:
         positions: (n,3) particle positions [m].
@@ -46,15 +52,17 @@ def surge_front(positions: np.ndarray, wall_x: float, spacing: float, z_max: flo
         spacing: particle spacing [m].
         z_max: height of the floor layer considered [m].
     """
-    x = positions[positions[:, 2] < z_max]
-    if len(x) == 0:
+    p = np.asarray(positions, dtype=np.float64)
+    n = len(p)
+    if n == 0:
         return 0.0
-    order = np.argsort(-x[:, 0])
-    for k in order[:200]:
-        d = np.linalg.norm(x - x[k], axis=1)
-        if np.sum(d < 1.5 * spacing) > 1:
-            return float(x[k, 0] - wall_x + 0.5 * spacing)
-    return float(x[order[0], 0] - wall_x + 0.5 * spacing)
+    pairs = cKDTree(p).query_pairs(1.5 * spacing, output_type="ndarray")
+    links = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, labels = connected_components(links, directed=False)
+    floor = (labels == np.bincount(labels).argmax()) & (p[:, 2] < z_max)
+    if not floor.any():
+        return 0.0
+    return float(p[floor, 0].max() - wall_x + 0.5 * spacing)
 
 
 def principal_axes_ratio(positions: np.ndarray) -> float:

@@ -8,8 +8,10 @@ they stand in for the experiment's two-dimensional flow, and with the model visc
 water's) their drag stalled the thin front late (-10 % at T = 2.5, -17 % at T = 3.3).
 
 The issue asks for a mean error <= 5 % and a max <= 10 %. Measured: at 5 mm spacing (fast test)
-mean 3.3 %, max 6.9 %; at 2.5 mm spacing (slow test) mean 4.3 %, max 7.9 % (the front leads the
-experiment early, T < 1.3, where Martin & Moyce's release is known to lag).
+mean 2.9 %, max 6.9 %; at 2.5 mm spacing (slow test) mean 4.5 %, max 8.5 % (the front leads the
+experiment early, T < 1.3, where Martin & Moyce's release is known to lag). The front is the main
+body's (``fluid.validation.surge_front``): with a droplet pair ahead of it counted, the fast test's
+mean read 3.2 % in one run and 6.5 % in one whose sums were only rounded differently.
 """
 
 import dataclasses
@@ -53,6 +55,20 @@ def _dam_break(r: float, a: float = 0.05, depth: float = 0.02) -> np.ndarray:
         z = surge_front(w.positions(), 0.0, w.spacing, 2 * w.spacing) / a
         errors.append((z - big_z) / big_z)
     return np.abs(np.array(errors))
+
+
+def test_the_surge_front_is_the_main_bodys_edge_not_a_splash_ahead_of_it():
+    """A sheet on the floor 0.2 m long with a piece of it, a droplet pair and a lone droplet flung
+    ahead: the front is the sheet's edge, half a spacing past its last particle."""
+    s = 0.01
+    gx, gy, gz = np.meshgrid(np.arange(20) * s, np.arange(3) * s, np.arange(2) * s, indexing="ij")
+    sheet = np.column_stack([gx.ravel(), gy.ravel(), gz.ravel()]) + s / 2
+    pair = np.array([[0.30, 0.015, 0.005], [0.31, 0.015, 0.005]])
+    lone = np.array([[0.40, 0.015, 0.005]])
+    chunk = sheet[:12] + np.array([0.5, 0.0, 0.0])  # a detached piece, smaller than the sheet
+    front = surge_front(np.concatenate([sheet, pair, lone, chunk]), 0.0, s, 2 * s)
+    assert front == pytest.approx(sheet[:, 0].max() + s / 2)
+    assert surge_front(np.zeros((0, 3)), 0.0, s, 2 * s) == 0.0
 
 
 def test_dam_break_front_follows_martin_moyce_coarse():
