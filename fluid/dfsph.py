@@ -281,14 +281,11 @@ class DFSPHSolver(WCSPHSolver):
     @ti.func
     def _residuals(self, n: ti.i32, dt: ti.f32, density: ti.template()) -> ti.f32:
         st = self.st
+        total = 0.0  # kernel-local: Taichi sums it per thread, then once per thread (no atomic per particle)
         ti.loop_config(serialize=st.serial)
         for i in range(n):
-            e = _residual(st, i, dt, density)
-            if e > 0.0:  # most particles are not compressed; an atomic from each would serialise
-                st.red[3] += e
-        e = st.red[3] / ti.max(n, 1)
-        st.red[3] = 0.0
-        return e
+            total += _residual(st, i, dt, density)
+        return total / ti.max(n, 1)
 
     @ti.kernel
     def _lists(self, n: ti.i32, nb: ti.i32, dt: ti.f32, tau: ti.f32, wscale: ti.f32) -> ti.f32:

@@ -105,22 +105,21 @@ class PCISPHSolver(WCSPHSolver):
     @ti.kernel
     def _iterate(self, n: ti.i32, par: ti.i32, dt: ti.f32) -> ti.f32:
         st = self.st
+        total = 0.0  # kernel-local: Taichi sums it per thread, then once per thread (no atomic per particle)
         ti.loop_config(serialize=st.serial)
         for i in range(n):
             r = density_at(st, i, st.xp[par, i], True, par)  # predicted density
             st.rho[i] = r
             e = r - st.rho0
             st.p[i] = ti.max(st.p[i] + st.pdelta[i] * e, 0.0)  # pressure correction (S&P 2009, eq. 8)
-            st.red[3] += ti.max(e, 0.0) / st.rho0
+            total += ti.max(e, 0.0) / st.rho0
         ti.loop_config(serialize=st.serial)
         for i in range(n):
             ap = pcisph_pressure_at(st, i, par, 0.0, False)
             st.ap[i] = ap
             vp = st.v[i] + dt * (st.acc[i] + ap)
             st.xp[1 - par, i], _ = stages.project(st, st.x[i] + dt * vp, vp)
-        e_mean = st.red[3] / ti.max(n, 1)
-        st.red[3] = 0.0
-        return e_mean
+        return total / ti.max(n, 1)
 
     @ti.kernel
     def _viscous_start(self, n: ti.i32, dt: ti.f32):

@@ -27,9 +27,6 @@ import taichi as ti
 from .kernels import vec3, visc_lap
 from .state import FluidState
 
-# Reduction slots in st.red (slots 0-3 belong to the substep's statistics and the pressure solves).
-_RZ, _PAP, _RZ_NEW = 4, 5, 6
-
 
 @ti.func
 def _apply(st: ti.template(), u: ti.template(), i: ti.i32, dt: ti.f32) -> vec3:
@@ -72,12 +69,15 @@ class ViscositySolver:
             for i in range(n):
                 st.vvis[i] = st.cg_p[i]
 
+    # The reductions below sum into kernel-local scalars, which Taichi keeps per thread and adds once
+    # per thread at the loop's end; a sum into a field element took an atomic from every particle on
+    # one cache line, and at two threads the CG iteration ran slower than at one.
+
     @ti.kernel
     def _start(self, n: ti.i32, dt: ti.f32) -> ti.f32:
         """r = b - A u*, p = M^-1 r; returns r.M^-1 r [m^2/s^2]."""
         st = self.st
-        for k in ti.static(range(_RZ, _RZ_NEW + 1)):  # the four reduction slots, not a neighbour loop
-            st.red[k] = 0.0
+        rz = 0.0
         ti.loop_config(serialize=st.serial)
         for i in range(n):
             b = st.vstar[i] + st.vbnd[i]
@@ -85,34 +85,33 @@ class ViscositySolver:
             m_inv = 1.0 / (1.0 + st.vdiag[i])
             st.cg_r[i] = r
             st.cg_p[i] = m_inv * r
-            st.red[_RZ] += m_inv * r.dot(r)
-        return st.red[_RZ]
+            rz += m_inv * r.dot(r)
+        return rz
 
     @ti.kernel
-    def _iterate(self, n: ti.i32, dt: ti.f32) -> ti.f32:
-        """One CG iteration: u += alpha p, r -= alpha A p, p = M^-1 r + beta p; returns r.M^-1 r."""
+    def _iterate(self, n: ti.i32, dt: ti.f32, rz: ti.f32) -> ti.f32:
+        """One CG iteration from r.M^-1 r = ``rz``: u += alpha p, r -= alpha A p, p = M^-1 r + beta p;
+        returns the new r.M^-1 r."""
         st = self.st
+        pap = 0.0
         ti.loop_config(serialize=st.serial)
         for i in range(n):
             ap = _apply(st, st.cg_p, i, dt)
             st.cg_ap[i] = ap
-            st.red[_PAP] += st.cg_p[i].dot(ap)
-        alpha = st.red[_RZ] / ti.max(st.red[_PAP], 1e-30)
+            pap += st.cg_p[i].dot(ap)
+        alpha = rz / ti.max(pap, 1e-30)
+        rz_new = 0.0
         ti.loop_config(serialize=st.serial)
         for i in range(n):
             st.vvis[i] += alpha * st.cg_p[i]
             r = st.cg_r[i] - alpha * st.cg_ap[i]
             st.cg_r[i] = r
-            st.red[_RZ_NEW] += r.dot(r) / (1.0 + st.vdiag[i])
-        beta = st.red[_RZ_NEW] / ti.max(st.red[_RZ], 1e-30)
+            rz_new += r.dot(r) / (1.0 + st.vdiag[i])
+        beta = rz_new / ti.max(rz, 1e-30)
         ti.loop_config(serialize=st.serial)
         for i in range(n):
             st.cg_p[i] = st.cg_r[i] / (1.0 + st.vdiag[i]) + beta * st.cg_p[i]
-        rz = st.red[_RZ_NEW]
-        st.red[_RZ] = st.red[_RZ_NEW]
-        st.red[_PAP] = 0.0
-        st.red[_RZ_NEW] = 0.0
-        return rz
+        return rz_new
 
     def solve(self, n: int, dt: float) -> int:
         """Solve for ``st.vvis`` (which holds u* on entry) over n particles and a substep dt [s];
@@ -123,12 +122,12 @@ class ViscositySolver:
             it = self.max_iter
         elif self.max_iter > 0 and n == 0:  # FluidWorld.warm_up: compile both kernels, change nothing
             self._start(0, dt)
-            self._iterate(0, dt)
+            self._iterate(0, dt, 1.0)
         elif self.max_iter > 0:
             rz0 = self._start(n, dt)
             rz, goal = rz0, self.tolerance * self.tolerance * rz0
             while it < self.max_iter and rz > goal and rz > 0.0:
-                rz = self._iterate(n, dt)
+                rz = self._iterate(n, dt, rz)
                 it += 1
         self.last_iterations = it
         return it
