@@ -110,10 +110,12 @@ def numeric_params(params: Mapping[str, Any], prefix: str = "") -> dict[str, flo
 class OracleBaseline(BaseEstimator):
     """Outcome from the hidden player parameters by a random forest (a ceiling, not a detector).
 
-    Its threshold on the failure probability follows the detector's rule (:func:`best_threshold` on
-    grouped inner-CV probabilities, with the same ``false_alarm_budget``), so that both rows of the
-    report stand at the same kind of operating point: a fixed 0.5 would compare a ceiling at one
-    false-alarm rate with a detector held to another.
+    Without a ``false_alarm_budget`` it predicts failure above 0.5, the class-balanced forest's own
+    balanced operating point (estimating that point by grouped inner CV, as the detector must, only
+    added the folds' noise: 81.2 % against 83.8 % accuracy on the pour set). With a budget its
+    threshold is the detector's: :func:`best_threshold` on grouped inner-CV probabilities, so that
+    both rows of the report stand at the same kind of operating point (at 0.5 the ceiling alarmed
+    on 13.5 % of the pour set's successes beside a detector held to 10 %).
 
     Fitted attributes: ``param_names_`` (the numeric parameters used), ``model_``, ``threshold_``,
     ``cv_balanced_accuracy_``.
@@ -158,9 +160,15 @@ class OracleBaseline(BaseEstimator):
                 proba[test] = float(y[train][0])
                 continue
             proba[test] = self._forest(X[train], y[train]).predict_proba(X[test])[:, 1]
-        self.threshold_, self.cv_balanced_accuracy_ = best_threshold(
-            proba, y.astype(bool), self.false_alarm_budget
-        )
+        failed = y.astype(bool)
+        if self.false_alarm_budget is None:
+            self.threshold_ = 0.5
+            caught, passed = np.mean(proba[failed] > 0.5), np.mean(proba[~failed] <= 0.5)
+            self.cv_balanced_accuracy_ = float(0.5 * (caught + passed))
+        else:
+            self.threshold_, self.cv_balanced_accuracy_ = best_threshold(
+                proba, failed, self.false_alarm_budget
+            )
         self.model_ = self._forest(X, y)
         return self
 

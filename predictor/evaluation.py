@@ -125,14 +125,9 @@ segment reaches the full vote at some frame: on pour-large the baseline never al
 accuracy, AUC 0.50, ``pancake evaluate`` at 4091f21) and showed nothing. Its detectors'
 probabilities give it a real score."""
 
-THRESHOLD_RELATIONS = {
-    "hmm_detector": "ratio",
-    "no_hmm": "ratio",
-    "prefix_loglik": "offset",
-    "oracle": "offset",
-}
-"""How each method's scores compare across folds (:attr:`MethodResult.threshold_relation`): the
-oracle's are probabilities, but each fold has its own threshold (:class:`OracleBaseline`)."""
+THRESHOLD_RELATIONS = {"hmm_detector": "ratio", "no_hmm": "ratio", "prefix_loglik": "offset"}
+"""How each method's scores compare across folds (:attr:`MethodResult.threshold_relation`); the
+oracle's probabilities are absolute (its ROC needs no fold's threshold)."""
 
 
 def _empty(name: str, segments: Sequence[SegmentRecord], folds) -> MethodResult:

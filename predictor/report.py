@@ -156,7 +156,7 @@ def write_report(
         "",
         "Lead time: seconds from the alarm to the failure event (positive = before it); earliness: fraction "
         "of the segment elapsed at the alarm. The oracle reads `meta.player_params` and has no lead time; "
-        "its threshold follows the detector's rule (inner grouped CV, the same false-alarm budget). "
+        "with a false-alarm budget its threshold follows the detector's rule (inner grouped CV). "
         "The no-HMM detectors vote with their probabilities: with hard votes, some frame of nearly every "
         "segment gets the full vote and the baseline cannot tell segments apart.",
         "",

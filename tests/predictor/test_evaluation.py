@@ -92,9 +92,10 @@ def _parameter_segments(q: np.ndarray, failed: np.ndarray) -> list[SegmentRecord
     ]
 
 
-def test_the_oracle_puts_its_threshold_where_the_detectors_rule_would():
-    """Failure when q > 0.5 plus noise: without a budget the threshold balances the two errors (new
-    segments far from 0.5 come out right); a tighter false-alarm budget raises it, never lowers it."""
+def test_the_oracle_holds_to_a_false_alarm_budget_as_the_detector_does():
+    """Failure when q > 0.5 plus noise: without a budget the balanced forest's 0.5 (new segments far
+    from q = 0.5 come out right); with one, the threshold of best_threshold on inner-CV probabilities,
+    which a tighter budget raises, never lowers."""
     rng = np.random.default_rng(3)
     q = rng.uniform(0.0, 1.0, 400)
     train = _parameter_segments(q, q + rng.normal(0.0, 0.1, q.size) > 0.5)
@@ -105,6 +106,7 @@ def test_the_oracle_puts_its_threshold_where_the_detectors_rule_would():
     thresholds = [
         OracleBaseline(n_estimators=50, false_alarm_budget=b).fit(train).threshold_ for b in budgets
     ]
+    assert thresholds[0] == 0.5
     assert thresholds[1] <= thresholds[2] <= thresholds[3]
     assert thresholds[3] > thresholds[0]
 
