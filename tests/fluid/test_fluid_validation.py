@@ -209,7 +209,11 @@ def test_pressure_carries_a_resting_columns_weight(solver):
     no-slip side walls carry none of it. Measured: WCSPH 0.99-1.01 and DFSPH 0.98-1.02 over those
     instants. While the viscosity of DFSPH acted on the velocity gravity gave before the pressure
     solve, it read 0.80. PCISPH's ratio swings with its column's settling (see the mark): one instant
-    read 0.95-0.99 before and 0.95 after a change that moved only the rounding of a sum."""
+    read 0.95-0.99 before and 0.95 after a change that moved only the rounding of a sum. Its lattice
+    re-packs while the mean density stays within 0.2 % (a diagnostic count of the inner 4 x 4's
+    particles per spacing band up the column at 0.2 s: 16, 23, 20, 0, 31, 20); its pressure force
+    takes the poly6 gradient, under which close pairs barely repel (fluid.forces.pcisph_pressure_at),
+    the likely cause, not confirmed."""
     w, _ = _column(solver, 0.0025, 0.04, 0.08)
     for _ in range(76):
         w.step(1 / 240)
