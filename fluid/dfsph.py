@@ -331,6 +331,7 @@ class DFSPHSolver(WCSPHSolver):
         """Take the viscosity solve's velocity (its reaction to the bodies), record the pressure,
         integrate."""
         st = self.st
+        compression = 0.0  # summed per thread (stages.integrate)
         ti.loop_config(serialize=st.serial)
         for i in range(n):
             vi = st.vvis[i]
@@ -339,8 +340,8 @@ class DFSPHSolver(WCSPHSolver):
             st.v[i] = vi
             # the pressure both solves applied: p = kappa rho (their update is eq. 5's symmetric form)
             st.p[i] = (st.kstore[0, i] + st.kstore[1, i]) / (dt * dt) * st.rho[i]
-            stages.integrate(st, i, dt, ti.Vector([0.0, 0.0, 0.0]), st.rho[i])
-        return stages.finish_substep(st, n)
+            compression += stages.integrate(st, i, dt, ti.Vector([0.0, 0.0, 0.0]), st.rho[i])
+        return stages.finish_substep(st, n, compression)
 
     def _solve(self, err: float, n: int, dt: float, wscale: float, tol: float, density: bool) -> int:
         it = 0

@@ -134,14 +134,15 @@ class PCISPHSolver(WCSPHSolver):
     @ti.kernel
     def _finish_pcisph(self, n: ti.i32, par: ti.i32, dt: ti.f32, weight: ti.f32) -> ti.f32:
         st = self.st
+        compression = 0.0  # summed per thread (stages.integrate)
         ti.loop_config(serialize=st.serial)
         for i in range(n):
             vi = st.vvis[i]
             if st.bnbc[i] > 0:
                 viscosity_reaction(st, i, vi, weight)
                 self._boundary_reaction(i, par, weight)
-            stages.integrate(st, i, dt, (vi - st.v[i]) / dt, st.rho[i])
-        return stages.finish_substep(st, n)
+            compression += stages.integrate(st, i, dt, (vi - st.v[i]) / dt, st.rho[i])
+        return stages.finish_substep(st, n, compression)
 
     @ti.func
     def _boundary_reaction(self, i: ti.i32, par: ti.i32, weight: ti.f32):

@@ -121,11 +121,13 @@ def project(st: ti.template(), x: vec3, v: vec3):
 
 
 @ti.func
-def integrate(st: ti.template(), i: ti.i32, dt: ti.f32, a: vec3, rho_for_stats: ti.f32):
+def integrate(st: ti.template(), i: ti.i32, dt: ti.f32, a: vec3, rho_for_stats: ti.f32) -> ti.f32:
     """Symplectic Euler, v += dt a; x += dt v (eq. 1 in time), then the wall safety net and stats.
 
-    Then :func:`project`. Stats: red[0] max speed,
-    red[1] sum and red[2] max of the relative compression, bad[0] first non-finite particle.
+    Then :func:`project`. Stats: red[0] max speed, red[2] max of the relative compression, bad[0]
+    first non-finite particle. Returns the particle's relative compression ``max(rho/rho0 - 1, 0)``
+    (0 if non-finite), for the caller to sum into a kernel-local scalar: Taichi keeps that sum per
+    thread, where a sum into ``st.red`` would take an atomic from every compressed particle.
     """
     v_new = st.v[i] + dt * a
     runaway = ti.cast(v_new.norm_sqr() > RUNAWAY_SPEED**2, ti.i32)  # checked before the walls stop it
@@ -133,6 +135,7 @@ def integrate(st: ti.template(), i: ti.i32, dt: ti.f32, a: vec3, rho_for_stats: 
     nf = _not_finite(rho_for_stats) | runaway
     for ax in ti.static(range(3)):
         nf |= _not_finite(xi[ax]) | _not_finite(vi[ax])
+    e = 0.0
     if nf != 0:
         ti.atomic_min(st.bad[0], i)
     else:
@@ -144,24 +147,22 @@ def integrate(st: ti.template(), i: ti.i32, dt: ti.f32, a: vec3, rho_for_stats: 
         if speed > st.red[0]:
             ti.atomic_max(st.red[0], speed)
         e = ti.max(rho_for_stats - st.rho0, 0.0) / st.rho0
-        if e > 0.0:
-            st.red[1] += e
-            if e > st.red[2]:
-                ti.atomic_max(st.red[2], e)
+        if e > st.red[2]:
+            ti.atomic_max(st.red[2], e)
+    return e
 
 
 @ti.func
-def finish_substep(st: ti.template(), n: ti.i32) -> ti.f32:
-    """Serial epilogue: fold the substep's stats into the step's and return the max speed [m/s],
-    or ``-1 - index`` of the first non-finite particle."""
+def finish_substep(st: ti.template(), n: ti.i32, compression_sum: ti.f32) -> ti.f32:
+    """Serial epilogue: fold the substep's stats (with the sum of :func:`integrate`'s returns) into
+    the step's and return the max speed [m/s], or ``-1 - index`` of the first non-finite particle."""
     res = st.red[0]
     if st.bad[0] != NO_PARTICLE:
         res = -1.0 - ti.cast(st.bad[0], ti.f32)
     st.step_stats[0] = ti.max(st.step_stats[0], st.red[2])
-    st.step_stats[1] = ti.max(st.step_stats[1], st.red[1] / ti.max(n, 1))
+    st.step_stats[1] = ti.max(st.step_stats[1], compression_sum / ti.max(n, 1))
     st.step_stats[2] = ti.max(st.step_stats[2], ti.cast(st.bad[1], ti.f32))
     st.red[0] = 0.0
-    st.red[1] = 0.0
     st.red[2] = 0.0
     st.bad[1] = 0
     return res

@@ -128,8 +128,8 @@ class FluidState:
         # scalars: [0] number of boxes
         self.meta = ti.field(ti.i32)
         fb.dense(ti.i, 2).place(self.meta)
-        # reductions: see fluid.wcsph / fluid.pcisph
-        self.red = ti.field(ti.f32)  # [0] vmax [1] sum err [2] max err [3] bad (as f32) ...
+        # the substep's statistics (fluid.stages.integrate)
+        self.red = ti.field(ti.f32)  # [0] max speed [2] max relative compression of a substep
         self.bad = ti.field(ti.i32)  # [0] first non-finite particle [1] largest neighbour count
         self.step_stats = ti.field(ti.f32)  # [0] max err [1] max mean err over the substeps of a step
         fb.dense(ti.i, 8).place(self.red, self.bad, self.step_stats)

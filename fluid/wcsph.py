@@ -41,13 +41,14 @@ class WCSPHSolver:
     @ti.kernel
     def _finish(self, n: ti.i32, dt: ti.f32, weight: ti.f32) -> ti.f32:
         st = self.st
+        compression = 0.0  # summed per thread (stages.integrate)
         ti.loop_config(serialize=st.serial)
         for i in range(n):
             vi = st.vvis[i]
             if st.bnbc[i] > 0:
                 viscosity_reaction(st, i, vi, weight)
-            stages.integrate(st, i, dt, (vi - st.v[i]) / dt, st.rho[i])
-        return stages.finish_substep(st, n)
+            compression += stages.integrate(st, i, dt, (vi - st.v[i]) / dt, st.rho[i])
+        return stages.finish_substep(st, n, compression)
 
     def substep(self, n: int, nb: int, dt: float, tau: float, weight: float) -> float:
         """Advance n particles by dt [s] with bodies at time tau into the step (wrench weight dt/DT).
