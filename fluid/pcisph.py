@@ -5,12 +5,12 @@ Per substep: the explicit non-pressure accelerations from the shared force pass;
 correct ``p += delta (rho* - rho0)``, recompute the pressure acceleration, until the mean compression
 is below the tolerance; then the implicit viscosity (shared with WCSPH) acts on the velocity the
 pressure leaves, as in DFSPH (fluid.dfsph: before the pressure, the no-slip walls' drag on the
-substep's gravity carries a share of a resting column's weight). The pressure starts from a share of the previous substep's (a warm start, as
-in IISPH and DFSPH): S&P start from p = 0, which needs as many iterations as a column has particle
-layers just to rebuild the hydrostatic pressure. ``delta`` (S&P 2009, eq. 8) is precomputed for a particle with a
-filled neighbourhood on the emission lattice; here it is evaluated per particle (walls make the
-response of a particle to its own pressure much stiffer), floored by the prototype's, and
-under-relaxed by OMEGA. One kernel launch to prepare, one per iteration, one to finish.
+substep's gravity carries a share of a resting column's weight). The pressure starts from a share
+of the previous substep's (a warm start, as in IISPH and DFSPH): S&P start from p = 0, which needs
+as many iterations as a column has particle layers just to rebuild the hydrostatic pressure.
+``delta`` (S&P 2009, eq. 8) is precomputed for a particle with a filled neighbourhood on the
+emission lattice; here it is evaluated per particle (walls make the response of a particle to its
+own pressure much stiffer), floored by the prototype's, and under-relaxed by OMEGA. One kernel launch to prepare, one per iteration, one to finish.
 """
 
 import numpy as np

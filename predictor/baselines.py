@@ -117,8 +117,7 @@ class OracleBaseline(BaseEstimator):
     both rows of the report stand at the same kind of operating point (at 0.5 the ceiling alarmed
     on 13.5 % of the pour set's successes beside a detector held to 10 %).
 
-    Fitted attributes: ``param_names_`` (the numeric parameters used), ``model_``, ``threshold_``,
-    ``cv_balanced_accuracy_``.
+    Fitted attributes: ``param_names_`` (the numeric parameters used), ``model_``, ``threshold_``.
     """
 
     def __init__(
@@ -153,6 +152,12 @@ class OracleBaseline(BaseEstimator):
         self.param_names_ = names
         X = self._matrix(segments)
         y = np.array([s.failed for s in segments], dtype=np.int64)
+        self.threshold_ = 0.5 if self.false_alarm_budget is None else self._budget_threshold(segments, X, y)
+        self.model_ = self._forest(X, y)
+        return self
+
+    def _budget_threshold(self, segments: Sequence[SegmentRecord], X: np.ndarray, y: np.ndarray) -> float:
+        """:func:`best_threshold` under the budget on grouped inner-CV probabilities."""
         groups = np.array([s.group for s in segments], dtype=object)
         proba = np.zeros(len(segments))
         for train, test in group_folds(groups, self.cv_splits):
@@ -160,17 +165,7 @@ class OracleBaseline(BaseEstimator):
                 proba[test] = float(y[train][0])
                 continue
             proba[test] = self._forest(X[train], y[train]).predict_proba(X[test])[:, 1]
-        failed = y.astype(bool)
-        if self.false_alarm_budget is None:
-            self.threshold_ = 0.5
-            caught, passed = np.mean(proba[failed] > 0.5), np.mean(proba[~failed] <= 0.5)
-            self.cv_balanced_accuracy_ = float(0.5 * (caught + passed))
-        else:
-            self.threshold_, self.cv_balanced_accuracy_ = best_threshold(
-                proba, failed, self.false_alarm_budget
-            )
-        self.model_ = self._forest(X, y)
-        return self
+        return best_threshold(proba, y.astype(bool), self.false_alarm_budget)[0]
 
     def predict_proba_failure(self, segments: Sequence[SegmentRecord]) -> np.ndarray:
         """Probability of failure ``(n_segments,)``."""
