@@ -113,6 +113,34 @@ def test_pcisph_collapse_stays_below_the_free_fall_speed():
     assert max(speeds) < np.sqrt(2 * G * 0.04), speeds
 
 
+def test_dfsph_brings_a_disturbed_lattice_to_rest_below_its_tolerance():
+    """A 1,000-particle lattice cube in a box that fits it, without gravity, one particle pressed 0.3
+    spacings towards its neighbour. Once the mean compression is below the tolerance, each solve
+    meets it at its warm start and does no iteration; the stiffness that warm start's residual
+    computed still reaches the next substep's, so the fluid comes to rest at rest density. Warm
+    started from the applied stiffness alone, 0.5-2.5 % compression stayed (the mean just under the
+    0.1 % tolerance), sloshing at 2-4 cm/s."""
+    r, edge = 0.0025, 10
+    s = 2 * r
+    cfg = small_config(
+        preset=water(surface_tension=0.0),
+        gravity=(0.0, 0.0, 0.0),
+        solver=SolverKind.DFSPH,
+        dfsph_tolerance=1e-3,
+        dfsph_divergence_tolerance=1e-3,
+    )
+    w = FluidWorld(cfg)
+    w.add_static_box_boundary((0.0, 0.0, 0.0), (edge * s,) * 3, inside=True, friction=0.0)
+    g = (np.arange(edge) + 0.5) * s
+    pts = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+    pts[np.argmin(np.linalg.norm(pts - pts.mean(axis=0), axis=1)), 0] += 0.3 * s
+    w.emit_points(pts)
+    assert w.step(0.002, substeps=1).max_density_error > 0.03  # the pressed pair
+    for _ in range(50):
+        info = w.step(0.002, substeps=1)
+    assert info.max_density_error < 1e-3 and info.max_speed < 1e-3, info
+
+
 def test_dfsph_resting_cube_at_a_tight_tolerance_stays_below_the_free_fall_speed():
     """Energy bound sqrt(2 g H) for a 1 m cube released in a box corner (2k particles), solved to
     0.01 %, after a 10 us step: a solve undoes a density error within its step, at ~error * h / dt;
