@@ -59,7 +59,14 @@ class FluidConfig:
     pcisph_max_dt: float = 0.001  # PCISPH substep cap [s]; its correction diverges near walls at ~2 ms
     dfsph_tolerance: float = 0.001  # DFSPH: mean relative compression predicted per substep [1]
     dfsph_divergence_tolerance: float = 0.001  # DFSPH: mean relative density change per substep [1]
-    dfsph_min_iterations: int = 0  # per solve, after the warm start (which may already meet the tolerance)
+    # DFSPH: iterations after the warm start, at least, of the density solve (B&K 2017, Alg. 2: two)
+    # and of the divergence solve (theirs: one). A density solve whose warm start met the mean
+    # tolerance did none: its pressure lagged the flow, and the benchmark's 10k dam break at 0.1 %
+    # surged 12 % short of its converged front (1.75 m at 0.3 s against 1.97-2.03 m; with two,
+    # 1.97 m and 0.9 % max density error against 2-3.6 %). One more in the divergence solve changed
+    # neither there.
+    dfsph_min_iterations: int = 2
+    dfsph_divergence_min_iterations: int = 0
     dfsph_max_iterations: int = 100  # per solve [1]
     # DFSPH: largest approach speed one solve's correction may undo [m/s]. A particle squeezed more
     # than its neighbours is kicked at ~error * h / dt, and a faster flow takes a shorter CFL step, so
@@ -124,11 +131,12 @@ class FluidConfig:
                 raise ValueError(f"FluidConfig.{name} must be an integer >= 1, got {value!r}")
         if self.pcisph_max_iterations < self.pcisph_min_iterations:
             raise ValueError("FluidConfig.pcisph_max_iterations must be >= pcisph_min_iterations")
-        m = self.dfsph_min_iterations
-        if not isinstance(m, int) or isinstance(m, bool) or not 0 <= m <= self.dfsph_max_iterations:
-            raise ValueError(
-                f"FluidConfig.dfsph_min_iterations must be an integer in 0..dfsph_max_iterations, got {m!r}"
-            )
+        for name in ("dfsph_min_iterations", "dfsph_divergence_min_iterations"):
+            m = getattr(self, name)
+            if not isinstance(m, int) or isinstance(m, bool) or not 0 <= m <= self.dfsph_max_iterations:
+                raise ValueError(
+                    f"FluidConfig.{name} must be an integer in 0..dfsph_max_iterations, got {m!r}"
+                )
         object.__setattr__(self, "domain_min", _vec3("domain_min", self.domain_min))
         object.__setattr__(self, "domain_max", _vec3("domain_max", self.domain_max))
         object.__setattr__(self, "gravity", _vec3("gravity", self.gravity))

@@ -251,7 +251,7 @@ class DFSPHSolver(WCSPHSolver):
         spacing: float,
         tolerance: float,
         divergence_tolerance: float,
-        min_iter: int,
+        min_iter: tuple[int, int],
         max_iter: int,
     ):
         super().__init__(st, viscosity)
@@ -262,7 +262,7 @@ class DFSPHSolver(WCSPHSolver):
         self.den_floor = DEN_FLOOR * float(np.sum(g * st.mass * poly6_grad_np(off, st.h)))  # [kg^2/m^8]
         self.tolerance = tolerance
         self.divergence_tolerance = divergence_tolerance
-        self.min_iter = min_iter
+        self.min_iter = min_iter  # (divergence, density) solve
         self.max_iter = max_iter
 
     @ti.func
@@ -356,10 +356,12 @@ class DFSPHSolver(WCSPHSolver):
         return stages.finish_substep(st, n, compression)
 
     def _solve(self, err: float, n: int, dt: float, wscale: float, tol: float, density: bool) -> int:
-        it = 0
-        if n == 0:  # FluidWorld.warm_up: compile the iteration too (no error, so the loop would not run)
+        if n == 0:  # FluidWorld.warm_up: compile the iteration too (nothing to iterate on)
             self._iterate(0, dt, wscale, density)
-        while it < self.max_iter and (it < self.min_iter or err > tol):
+            return 0
+        it = 0
+        least = self.min_iter[int(density)]
+        while it < self.max_iter and (it < least or err > tol):
             err = self._iterate(n, dt, wscale, density)
             it += 1
         return it
@@ -367,7 +369,9 @@ class DFSPHSolver(WCSPHSolver):
     def substep(self, n: int, nb: int, dt: float, tau: float, weight: float) -> float:
         """Advance n particles by dt [s]; returns the max speed [m/s] or -1 - index of a bad particle.
 
-        Each solve iterates to its tolerance (mean relative density error) or the iteration limit.
+        Each solve iterates at least its minimum (FluidConfig.dfsph_min_iterations and
+        dfsph_divergence_min_iterations), then to its tolerance (mean relative density error), at most to the
+        iteration limit.
         """
         wscale = weight / dt
         err = self._lists(n, nb, dt, tau, wscale)

@@ -151,7 +151,7 @@ class FluidWorld:
         elif cfg.solver is SolverKind.DFSPH:
             self._solver = DFSPHSolver(
                 self._st, visc, cfg.spacing, cfg.dfsph_tolerance, cfg.dfsph_divergence_tolerance,
-                cfg.dfsph_min_iterations, cfg.dfsph_max_iterations,
+                (cfg.dfsph_divergence_min_iterations, cfg.dfsph_min_iterations), cfg.dfsph_max_iterations,
             )  # fmt: skip
         else:
             self._solver = PCISPHSolver(

@@ -62,6 +62,8 @@ def test_config_defaults_and_derived_sizes():
         ("dfsph_tolerance", 0.0),
         ("dfsph_divergence_tolerance", float("nan")),
         ("dfsph_min_iterations", -1),
+        ("dfsph_min_iterations", 101),
+        ("dfsph_divergence_min_iterations", 1.5),
         ("dfsph_max_iterations", 0),
         ("dfsph_gradient", "cubic"),
         ("dfsph_max_correction_speed", -1.0),
