@@ -20,8 +20,10 @@ iterations whose per-particle stiffness is ``kappa_i = alpha_i * error_i / dt^k`
 written for one gradient, see below for the two a solve uses),
 and the velocity update ``dv_i = -dt [sum_j m_j (kappa_i/rho_i + kappa_j/rho_j) grad W_ij +
 kappa_i/rho_i (sum_b psi_b grad W_ib + G_i)]``. Each solve starts from a share of the previous
-substep's total stiffness (a warm start, B&K 2017), so a settled fluid needs about one iteration;
-the stiffness a solve's last residual computed but did not apply is carried into that total.
+substep's total stiffness (a warm start, B&K 2017), so a settled fluid meets the tolerance after
+about one iteration; the stiffness a solve's last residual computed but did not apply is carried
+into that total. The density solve still iterates at least twice (B&K 2017, Alg. 2;
+``FluidConfig.dfsph_min_iterations``): stopped at its warm start, its pressure lagged the flow.
 
 Two gradients meet in a solve. The *rate* ``D rho_i / D t`` is always taken with the density
 kernel's gradient (poly6, eq. 4), so it is the exact time derivative of the summed density: the
@@ -269,10 +271,10 @@ class DFSPHSolver(WCSPHSolver):
     def _store(self, i: ti.i32, slot: ti.i32, dt: ti.f32):
         """Keep particle i's stiffness of a finished solve for the next substep's warm start, as kappa
         dt^2: the total it applied plus the one its last residual computed but no kick applied. A
-        solve whose warm start already meets the tolerance does no iteration; without that share, a
-        particle compressed where the mean hides it (a few in a thin sheet) was never kicked, and
-        over the substeps its compression grew (on the benchmark's 10k dam break at 2 ms substeps,
-        to 24 %; 3 % with it)."""
+        solve whose warm start already meets the tolerance, and whose minimum allows it, does no
+        iteration; without that share, a particle compressed where the mean hides it (a few in a
+        thin sheet) was never kicked, and over the substeps its compression grew (on the benchmark's
+        10k dam break at 2 ms substeps without a minimum, to 24 %; 3 % with it)."""
         st = self.st
         st.kstore[slot, i] = (st.ksum[i] + st.kap[i]) * dt * dt
 

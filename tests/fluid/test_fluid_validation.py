@@ -115,11 +115,11 @@ def test_pcisph_collapse_stays_below_the_free_fall_speed():
 
 def test_dfsph_brings_a_disturbed_lattice_to_rest_below_its_tolerance():
     """A 1,000-particle lattice cube in a box that fits it, without gravity, one particle pressed 0.3
-    spacings towards its neighbour. Once the mean compression is below the tolerance, each solve
-    meets it at its warm start and does no iteration; the stiffness that warm start's residual
-    computed still reaches the next substep's, so the fluid comes to rest at rest density. Warm
-    started from the applied stiffness alone, 0.5-2.5 % compression stayed (the mean just under the
-    0.1 % tolerance), sloshing at 2-4 cm/s."""
+    spacings towards its neighbour, with no minimum of iterations. Once the mean compression is below
+    the tolerance, each solve meets it at its warm start and does no iteration; the stiffness that
+    warm start's residual computed still reaches the next substep's, so the fluid comes to rest at
+    rest density. Warm started from the applied stiffness alone, 0.5-2.5 % compression stayed (the
+    mean just under the 0.1 % tolerance), sloshing at 2-4 cm/s."""
     r, edge = 0.0025, 10
     s = 2 * r
     cfg = small_config(
@@ -128,6 +128,7 @@ def test_dfsph_brings_a_disturbed_lattice_to_rest_below_its_tolerance():
         solver=SolverKind.DFSPH,
         dfsph_tolerance=1e-3,
         dfsph_divergence_tolerance=1e-3,
+        dfsph_min_iterations=0,
     )
     w = FluidWorld(cfg)
     w.add_static_box_boundary((0.0, 0.0, 0.0), (edge * s,) * 3, inside=True, friction=0.0)
