@@ -96,8 +96,7 @@ def worker_ours(solver: str, n: int, t_end: float, tol: float, frame_dt: float =
     w = FluidWorld(cfg)
     w.add_static_box_boundary((0.0, 0.0, 0.0), BOX, inside=True, friction=0.0)
     count = w.emit_box((0.0, 0.0, 0.0), (CUBE, CUBE, CUBE))
-    w.warm_up()  # compile outside the timing, the solves' iterations included
-    w.step(1e-5, substeps=1)
+    w.warm_up()  # compile outside the timing, without a step: both codes start from rest
     samples = np.linspace(0, t_end, 6)[1:]
     wall, substeps, t, errs, means = 0.0, 0, 0.0, [], []
     for ts in samples:
@@ -264,7 +263,7 @@ def worker_pour(solver: str, radius: float, t_end: float) -> dict:
     per_layer = int(np.sum(np.hypot(*np.meshgrid(g, g)) <= cup_r - s + 1e-9))
     layers = math.ceil(volume / w.particle_volume / per_layer)
     n = w.emit_cylinder(base + np.array([0.0, 0.0, s]), cup_r - 0.5 * s, layers * s)
-    w.step(1e-5, substeps=1)  # compile outside the timing
+    w.warm_up()  # compile outside the timing
     omega = 2.0  # rad/s about +x: the rim swings toward +y, over the griddle
     wall, substeps, t = 0.0, 0, 0.0
     steps = round(t_end * POUR_RATE_HZ)

@@ -603,6 +603,9 @@ class FluidWorld:
         self._solver.substep(0, 0, self.config.max_dt, 0.0, 0.0)
         self._solver.begin_step()
         st.end_step(self._step_out, nbod)
+        # the step's reordering copies the fields to and from numpy, kernels of their own (80 ms
+        # of a 10k dam break's first step); the identity order moves nothing
+        self._rearrange(np.arange(self._n))
         self.positions()
         self.velocities()
 
