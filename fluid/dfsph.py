@@ -23,7 +23,9 @@ kappa_i/rho_i (sum_b psi_b grad W_ib + G_i)]``. Each solve starts from a share o
 substep's total stiffness (a warm start, B&K 2017), so a settled fluid meets the tolerance after
 about one iteration; the stiffness a solve's last residual computed but did not apply is carried
 into that total. The density solve still iterates at least twice (B&K 2017, Alg. 2;
-``FluidConfig.dfsph_min_iterations``): stopped at its warm start, its pressure lagged the flow.
+``FluidConfig.dfsph_min_iterations``): stopped at its warm start, its pressure lagged the flow. It
+removes the compression a substep starts with within that substep, unless the caller's step is
+shorter than half the CFL limit: then at the rate a stable substep would (:func:`static_share`).
 
 Two gradients meet in a solve. The *rate* ``D rho_i / D t`` is always taken with the density
 kernel's gradient (poly6, eq. 4), so it is the exact time derivative of the summed density: the
@@ -221,13 +223,16 @@ def _kick(st: ti.template(), i: ti.i32, dt: ti.f32, wscale: ti.f32):
 
 
 @ti.func
-def _residual(st: ti.template(), i: ti.i32, dt: ti.f32, density: ti.template()) -> ti.f32:
+def _residual(st: ti.template(), i: ti.i32, dt: ti.f32, relax: ti.f32, density: ti.template()) -> ti.f32:
     """Error of particle i after the last kick and its next stiffness ``kap``; returns the error as a
-    relative density change over the substep [1] (compression only: an expanding particle is free)."""
+    relative density change over the substep [1] (compression only: an expanding particle is free).
+    The density solve removes the share ``relax`` of the compression the substep starts with
+    (:func:`static_share`) and all of what the flow adds during it."""
     rate = _density_rate(st, i)
     e = 0.0
     if ti.static(density):
-        e = ti.max(st.rho[i] + dt * rate - st.rho0, 0.0)  # predicted compression at the end [kg/m^3]
+        # predicted compression at the end [kg/m^3]
+        e = ti.max(relax * (st.rho[i] - st.rho0) + dt * rate, 0.0)
     elif st.div_on[i] != 0:
         e = ti.max(rate, 0.0) * dt  # compression the divergence would cause [kg/m^3]
     # Correct at most what the largest correction speed undoes in one solve, its iterations summed
@@ -236,6 +241,22 @@ def _residual(st: ti.template(), i: ti.i32, dt: ti.f32, density: ti.template()) 
     cap = st.rho0 * st.max_correction_speed * dt / st.h * st.alpha[i] / (dt * dt)
     st.kap[i] = ti.min(e * st.alpha[i] / (dt * dt), ti.max(cap - st.ksum[i], 0.0))
     return e / st.rho0
+
+
+def static_share(dt: float, stable_dt: float) -> float:
+    """Share [1] of the compression a substep of dt [s] starts with that its density solve removes:
+    all of it, unless the substep is shorter than half the stable one, ``stable_dt`` [s] (its CFL
+    limit; 0: unknown), and then ``2 dt / stable_dt``.
+
+    Removed within dt, a compression e needs a velocity of about e h / dt. A substep shorter than
+    half the stable one is one the caller chose (the CFL rule splits a step into equal substeps of
+    at least half the limit): a 10 us step of a fluid at rest, whose walls over-support a box's
+    edges by a fraction of a per cent, set a tenth of a 10k dam break moving at over 1 m/s. Relaxed,
+    the compression goes at the rate a stable substep removes it, whatever the step's length.
+    """
+    if stable_dt <= 0.0:
+        return 1.0
+    return min(1.0, 2.0 * dt / stable_dt)
 
 
 @ti.data_oriented
@@ -279,7 +300,9 @@ class DFSPHSolver(WCSPHSolver):
         st.kstore[slot, i] = (st.ksum[i] + st.kap[i]) * dt * dt
 
     @ti.func
-    def _warm(self, n: ti.i32, dt: ti.f32, wscale: ti.f32, slot: ti.i32, density: ti.template()) -> ti.f32:
+    def _warm(
+        self, n: ti.i32, dt: ti.f32, wscale: ti.f32, relax: ti.f32, slot: ti.i32, density: ti.template()
+    ) -> ti.f32:
         """Warm start from the stored total stiffness of the same solve (``kstore[slot]``, kept as
         kappa dt^2 so it carries over substeps of another length), then the first residual."""
         st = self.st
@@ -290,15 +313,15 @@ class DFSPHSolver(WCSPHSolver):
         ti.loop_config(serialize=st.serial)
         for i in range(n):
             _kick(st, i, dt, wscale)
-        return self._residuals(n, dt, density)
+        return self._residuals(n, dt, relax, density)
 
     @ti.func
-    def _residuals(self, n: ti.i32, dt: ti.f32, density: ti.template()) -> ti.f32:
+    def _residuals(self, n: ti.i32, dt: ti.f32, relax: ti.f32, density: ti.template()) -> ti.f32:
         st = self.st
         total = 0.0  # kernel-local: Taichi sums it per thread, then once per thread (no atomic per particle)
         ti.loop_config(serialize=st.serial)
         for i in range(n):
-            total += _residual(st, i, dt, density)
+            total += _residual(st, i, dt, relax, density)
         return total / ti.max(n, 1)
 
     @ti.kernel
@@ -309,18 +332,20 @@ class DFSPHSolver(WCSPHSolver):
         ti.loop_config(serialize=st.serial)
         for i in range(n):
             _density_and_factor(st, i, nb, self.den_floor)
-        return self._warm(n, dt, wscale, 0, False)
+        return self._warm(n, dt, wscale, 1.0, 0, False)
 
     @ti.kernel
-    def _iterate(self, n: ti.i32, dt: ti.f32, wscale: ti.f32, density: ti.template()) -> ti.f32:
+    def _iterate(
+        self, n: ti.i32, dt: ti.f32, wscale: ti.f32, relax: ti.f32, density: ti.template()
+    ) -> ti.f32:
         st = self.st
         ti.loop_config(serialize=st.serial)
         for i in range(n):
             _kick(st, i, dt, wscale)
-        return self._residuals(n, dt, density)
+        return self._residuals(n, dt, relax, density)
 
     @ti.kernel
-    def _forces(self, n: ti.i32, dt: ti.f32, weight: ti.f32, wscale: ti.f32) -> ti.f32:
+    def _forces(self, n: ti.i32, dt: ti.f32, weight: ti.f32, wscale: ti.f32, relax: ti.f32) -> ti.f32:
         """Store the divergence solve's stiffness (see :meth:`_store`); the explicit non-pressure
         forces give v*; the density solve's warm start and residual."""
         st = self.st
@@ -329,7 +354,7 @@ class DFSPHSolver(WCSPHSolver):
             self._store(i, 0, dt)
             st.p[i] = st.ksum[i]  # the applied stiffness, until _viscous_start makes it a pressure
             st.v[i] += dt * forces_at(st, i, False, weight, dt)
-        return self._warm(n, dt, wscale, 1, True)
+        return self._warm(n, dt, wscale, relax, 1, True)
 
     @ti.kernel
     def _viscous_start(self, n: ti.i32, dt: ti.f32):
@@ -357,14 +382,16 @@ class DFSPHSolver(WCSPHSolver):
             compression += stages.integrate(st, i, dt, ti.Vector([0.0, 0.0, 0.0]), st.rho[i])
         return stages.finish_substep(st, n, compression)
 
-    def _solve(self, err: float, n: int, dt: float, wscale: float, tol: float, density: bool) -> int:
+    def _solve(
+        self, err: float, n: int, dt: float, wscale: float, relax: float, tol: float, density: bool
+    ) -> int:
         if n == 0:  # FluidWorld.warm_up: compile the iteration too (nothing to iterate on)
-            self._iterate(0, dt, wscale, density)
+            self._iterate(0, dt, wscale, relax, density)
             return 0
         it = 0
         least = self.min_iter[int(density)]
         while it < self.max_iter and (it < least or err > tol):
-            err = self._iterate(n, dt, wscale, density)
+            err = self._iterate(n, dt, wscale, relax, density)
             it += 1
         return it
 
@@ -376,10 +403,11 @@ class DFSPHSolver(WCSPHSolver):
         iteration limit.
         """
         wscale = weight / dt
+        relax = static_share(dt, self.stable_dt)
         err = self._lists(n, nb, dt, tau, wscale)
-        it = self._solve(err, n, dt, wscale, self.divergence_tolerance, False)
-        err = self._forces(n, dt, weight, wscale)
-        it += self._solve(err, n, dt, wscale, self.tolerance, True)
+        it = self._solve(err, n, dt, wscale, 1.0, self.divergence_tolerance, False)
+        err = self._forces(n, dt, weight, wscale, relax)
+        it += self._solve(err, n, dt, wscale, relax, self.tolerance, True)
         self._viscous_start(n, dt)
         self.viscosity.solve(n, dt)
         self.last_iterations += it

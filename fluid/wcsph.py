@@ -25,6 +25,9 @@ class WCSPHSolver:
         self.st = st
         self.viscosity = ViscositySolver(st, *viscosity)
         self.last_iterations = 0
+        # CFL limit of the next substep [s] (0: unknown), set by FluidWorld.step; the DFSPH density
+        # solve relaxes the compression a substep much shorter than it starts with
+        self.stable_dt = 0.0
 
     @ti.kernel
     def _prepare(self, n: ti.i32, nb: ti.i32, dt: ti.f32, tau: ti.f32, weight: ti.f32):

@@ -142,10 +142,9 @@ def test_dfsph_brings_a_disturbed_lattice_to_rest_below_its_tolerance():
     assert info.max_density_error < 1e-3 and info.max_speed < 1e-3, info
 
 
-def test_dfsph_resting_cube_at_a_tight_tolerance_stays_below_the_free_fall_speed():
-    """Energy bound sqrt(2 g H) for a 1 m cube released in a box corner (2k particles), solved to
-    0.01 %, after a 10 us step: a solve undoes a density error within its step, at ~error * h / dt;
-    bounded per iteration, not per solve, the short step flung the cube's faces at 20 m/s."""
+def _released_cube(first_step: float | None) -> np.ndarray:
+    """Speeds [m/s] of a 1 m cube (2k particles, DFSPH at 0.01 %) released in a box corner, 1/120 s
+    after an optional first step of ``first_step`` seconds."""
     cfg = FluidConfig(
         preset=water(surface_tension=0.0, viscosity=0.5),
         particle_radius=1 / 26,
@@ -160,8 +159,22 @@ def test_dfsph_resting_cube_at_a_tight_tolerance_stays_below_the_free_fall_speed
     w = FluidWorld(cfg)
     w.add_static_box_boundary((0.0, 0.0, 0.0), (2.0, 2.0, 1.5), inside=True, friction=0.0)
     w.emit_box((0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
-    w.step(1e-5, substeps=1)  # as a benchmark compiles outside its timing
-    assert w.step(1 / 120).max_speed < np.sqrt(2 * G * 1.0)
+    if first_step is not None:
+        w.step(first_step, substeps=1)
+    w.step(1 / 120)
+    return np.linalg.norm(w.velocities(), axis=1)
+
+
+def test_dfsph_a_short_first_step_leaves_a_released_cube_as_a_run_from_rest():
+    """A 10 us step before the 1/120 s one must not set the cube moving: a solve that undid the
+    walls' static error (a fraction of a per cent in the box's edges) within 10 us, at ~error * h /
+    dt, set the 90th-percentile speed at 1.79 m/s against 0.15 m/s from rest, and bounded per
+    iteration, not per solve, it had flung the cube's faces at 20 m/s. The energy bound sqrt(2 g H)
+    holds either way."""
+    from_rest, after_short = _released_cube(None), _released_cube(1e-5)
+    p90_rest, p90_short = np.percentile(from_rest, 90), np.percentile(after_short, 90)
+    assert p90_short < 1.2 * p90_rest + 0.01, (p90_short, p90_rest)
+    assert after_short.max() < np.sqrt(2 * G * 1.0)
 
 
 def test_hydrostatic_column_dfsph():

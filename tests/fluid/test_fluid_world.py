@@ -136,9 +136,9 @@ def test_warm_up_launches_the_dfsph_iterations_of_both_solves():
     solver, launched = w._solver, []
     iterate = solver._iterate
 
-    def spy(n, dt, wscale, density):
+    def spy(n, dt, wscale, relax, density):
         launched.append(density)
-        return iterate(n, dt, wscale, density)
+        return iterate(n, dt, wscale, relax, density)
 
     solver._iterate = spy
     w.warm_up()
