@@ -61,10 +61,9 @@ class FluidConfig:
     dfsph_divergence_tolerance: float = 0.001  # DFSPH: mean relative density change per substep [1]
     # DFSPH: iterations after the warm start, at least, of the density solve (B&K 2017, Alg. 2: two)
     # and of the divergence solve (theirs: one). A density solve whose warm start met the mean
-    # tolerance did none: its pressure lagged the flow, and the benchmark's 10k dam break at 0.1 %
-    # surged 12 % short of its converged front (1.75 m at 0.3 s against 1.97-2.03 m; with two,
-    # 1.97 m and 0.9 % max density error against 2-3.6 %). One more in the divergence solve changed
-    # neither there.
+    # tolerance did none, and its pressure lagged the flow: on the benchmark's 10k dam break at
+    # 0.1 % the max density error read 2.8 %, with two 1.5 % (the same front, 1.74-1.77 m at 0.3 s,
+    # and the same substeps).
     dfsph_min_iterations: int = 2
     dfsph_divergence_min_iterations: int = 0
     dfsph_max_iterations: int = 100  # per solve [1]
