@@ -1,7 +1,7 @@
 """Fluid benchmark: our Taichi SPH against SPlisHSPlasH on the same 3D dam break, and the game's pour.
 
     python benchmarks/fluid_bench.py               # 2k, 10k, 50k particles, all solvers, and the pour
-    python benchmarks/fluid_bench.py --sizes 2000 10000 --threads 2
+    python benchmarks/fluid_bench.py --sizes 2000 10000 --threads 1 2   # each code at 1 and 2 threads
     python benchmarks/fluid_bench.py --sizes 10000 --tolerances 0.001 0.0003 --no-pour
 
 Dam break: a 1 m water cube in the corner of a 4 x 3 x 1.5 m box, no surface tension, the same
@@ -339,24 +339,27 @@ def _runs_of(
     n: int,
     t_end: float,
     tolerances: list[float],
-    threads: int,
+    threads: list[int],
     preload: str | None,
     frame_dt: float,
 ):
-    """(row name, worker result) of one code's solvers; the iterative ones at every tolerance
-    (``frame_dt``: ours steps in frames of that length [s], 0 = free; SPlisHSPlasH always runs free)."""
+    """(row name, worker result) of one code's solvers; the iterative ones at every tolerance, each
+    at every thread count (named in the row when there are several; ``frame_dt``: ours steps in
+    frames of that length [s], 0 = free; SPlisHSPlasH always runs free)."""
     solvers = ("wcsph", "pcisph", "dfsph") if code == "ours" else tuple(SPLASH_METHODS)
     for solver in solvers:
         iterative = solver.lower() != "wcsph"
         for tol in tolerances if iterative else tolerances[:1]:
-            label = "ours" if code == "ours" else "SPlisHSPlasH"
-            name = f"{label} {solver.upper()}" + (f" {100 * tol:g} %" if iterative else "")
-            frame = [str(frame_dt)] if code == "ours" else []
-            yield name, _run([code, solver, str(n), str(t_end), str(tol), *frame], threads, preload)
+            for count in threads:
+                label = "ours" if code == "ours" else "SPlisHSPlasH"
+                name = f"{label} {solver.upper()}" + (f" {100 * tol:g} %" if iterative else "")
+                name += f" x{count}" if len(threads) > 1 else ""
+                frame = [str(frame_dt)] if code == "ours" else []
+                yield name, _run([code, solver, str(n), str(t_end), str(tol), *frame], count, preload)
 
 
 def _size_runs(
-    n: int, t_end: float, tolerances: list[float], threads: int, preload: str | None, frame_dt: float
+    n: int, t_end: float, tolerances: list[float], threads: list[int], preload: str | None, frame_dt: float
 ) -> dict:
     """Every run at one size: ours always, SPlisHSPlasH when its library can be preloaded."""
     results = dict(_runs_of("ours", n, t_end, tolerances, threads, None, frame_dt))
@@ -390,7 +393,11 @@ def _equal_accuracy(results: dict, n: int, t_end: float) -> list[str]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", type=int, nargs="+", default=[2000, 10000, 50000])
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument(
+        "--threads", type=int, nargs="+", default=[2],
+        help="thread counts every dam-break run takes in turn (the pour: the first); the ratios "
+        "take each code's fastest run, so '1 2' compares each at its best on two cores",
+    )  # fmt: skip
     ap.add_argument(
         "--tolerances", type=float, nargs="+", default=[0.001, 0.0003, 0.0001],
         help="mean relative density errors the iterative solvers (both codes) run at",
@@ -416,7 +423,8 @@ def main() -> None:
         print(json.dumps(res))
         return
     preload = _gl_dispatch()
-    print(f"# dam break, 1 m cube in a {BOX[0]} x {BOX[1]} x {BOX[2]} m box; threads {a.threads}")
+    counts = " and ".join(map(str, a.threads))
+    print(f"# dam break, 1 m cube in a {BOX[0]} x {BOX[1]} x {BOX[2]} m box; threads {counts}")
     print(f"# machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start (shared)")
     print(
         "| solver                 |      n | wall s / s | particle-steps/s | max density err | mean compr. |"
@@ -442,7 +450,7 @@ def main() -> None:
         f"# pour: 100 mL batter, 8 cm cup, r = {a.pour_radius * 1000:.1f} mm, {a.pour_time} s at {POUR_RATE_HZ} Hz"
     )
     for solver in ("wcsph", "pcisph", "dfsph"):
-        res = _run(["pour", solver, str(a.pour_radius), str(a.pour_time)], a.threads)
+        res = _run(["pour", solver, str(a.pour_radius), str(a.pour_time)], a.threads[0])
         if "error" in res:
             print(f"pour {solver}: failed: {res['error']}")
             continue
