@@ -25,7 +25,8 @@ about one iteration; the stiffness a solve's last residual computed but did not 
 into that total. The density solve still iterates at least twice (B&K 2017, Alg. 2;
 ``FluidConfig.dfsph_min_iterations``): stopped at its warm start, its pressure lagged the flow. It
 removes the compression a substep starts with within that substep, unless the caller's step is
-shorter than half the CFL limit: then at the rate a stable substep would (:func:`static_share`).
+shorter than half the CFL limit: then at the rate a stable substep would
+(:func:`fluid.stages.static_share`).
 
 Two gradients meet in a solve. The *rate* ``D rho_i / D t`` is always taken with the density
 kernel's gradient (poly6, eq. 4), so it is the exact time derivative of the summed density: the
@@ -227,7 +228,7 @@ def _residual(st: ti.template(), i: ti.i32, dt: ti.f32, relax: ti.f32, density: 
     """Error of particle i after the last kick and its next stiffness ``kap``; returns the error as a
     relative density change over the substep [1] (compression only: an expanding particle is free).
     The density solve removes the share ``relax`` of the compression the substep starts with
-    (:func:`static_share`) and all of what the flow adds during it."""
+    (:func:`fluid.stages.static_share`) and all of what the flow adds during it."""
     rate = _density_rate(st, i)
     e = 0.0
     if ti.static(density):
@@ -241,22 +242,6 @@ def _residual(st: ti.template(), i: ti.i32, dt: ti.f32, relax: ti.f32, density: 
     cap = st.rho0 * st.max_correction_speed * dt / st.h * st.alpha[i] / (dt * dt)
     st.kap[i] = ti.min(e * st.alpha[i] / (dt * dt), ti.max(cap - st.ksum[i], 0.0))
     return e / st.rho0
-
-
-def static_share(dt: float, stable_dt: float) -> float:
-    """Share [1] of the compression a substep of dt [s] starts with that its density solve removes:
-    all of it, unless the substep is shorter than half the stable one, ``stable_dt`` [s] (its CFL
-    limit; 0: unknown), and then ``2 dt / stable_dt``.
-
-    Removed within dt, a compression e needs a velocity of about e h / dt. A substep shorter than
-    half the stable one is one the caller chose (the CFL rule splits a step into equal substeps of
-    at least half the limit): a 10 us step of a fluid at rest, whose walls over-support a box's
-    edges by a fraction of a per cent, set a tenth of a 10k dam break moving at over 1 m/s. Relaxed,
-    the compression goes at the rate a stable substep removes it, whatever the step's length.
-    """
-    if stable_dt <= 0.0:
-        return 1.0
-    return min(1.0, 2.0 * dt / stable_dt)
 
 
 @ti.data_oriented
@@ -403,7 +388,7 @@ class DFSPHSolver(WCSPHSolver):
         iteration limit.
         """
         wscale = weight / dt
-        relax = static_share(dt, self.stable_dt)
+        relax = stages.static_share(dt, self.stable_dt)
         err = self._lists(n, nb, dt, tau, wscale)
         it = self._solve(err, n, dt, wscale, 1.0, self.divergence_tolerance, False)
         err = self._forces(n, dt, weight, wscale, relax)

@@ -95,6 +95,7 @@ class PCISPHSolver(WCSPHSolver):
             diag = ti.max(pcisph_diagonal(st, i), self.bulk_diagonal)
             st.pdelta[i] = OMEGA * st.rho0 * st.rho0 / (dt * dt * diag)
             st.p[i] *= warm
+            st.rho_start[i] = st.rho[i]
         ti.loop_config(serialize=st.serial)
         for i in range(n):  # warm start: pressure of the previous substep (hydrostatic part persists)
             ap = pcisph_pressure_at(st, i, 0, 0.0, False)
@@ -103,14 +104,16 @@ class PCISPHSolver(WCSPHSolver):
             st.xp[1, i], _ = stages.project(st, st.x[i] + dt * vp, vp)
 
     @ti.kernel
-    def _iterate(self, n: ti.i32, par: ti.i32, dt: ti.f32) -> ti.f32:
+    def _iterate(self, n: ti.i32, par: ti.i32, dt: ti.f32, relax: ti.f32) -> ti.f32:
+        """One correction; ``relax`` is the share of the compression the substep started with that
+        it removes (fluid.stages.static_share), the rest is left for the next substeps."""
         st = self.st
         total = 0.0  # kernel-local: Taichi sums it per thread, then once per thread (no atomic per particle)
         ti.loop_config(serialize=st.serial)
         for i in range(n):
             r = density_at(st, i, st.xp[par, i], True, par)  # predicted density
             st.rho[i] = r
-            e = r - st.rho0
+            e = r - st.rho0 - (1.0 - relax) * ti.max(st.rho_start[i] - st.rho0, 0.0)
             st.p[i] = ti.max(st.p[i] + st.pdelta[i] * e, 0.0)  # pressure correction (S&P 2009, eq. 8)
             total += ti.max(e, 0.0) / st.rho0
         ti.loop_config(serialize=st.serial)
@@ -168,8 +171,9 @@ class PCISPHSolver(WCSPHSolver):
         self._start(n, dt, self.warm_share(dt))
         self.last_dt = dt
         par, it, best = 1, 0, float("inf")
+        relax = stages.static_share(dt, self.stable_dt)
         while True:
-            err = self._iterate(n, par, dt)
+            err = self._iterate(n, par, dt, relax)
             it += 1
             if it >= self.max_iter or (it >= self.min_iter and err <= self.tolerance):
                 break

@@ -16,6 +16,23 @@ NO_PARTICLE = 2147483647
 RUNAWAY_SPEED = 1e15  # [m/s]; a speed beyond this overflows the next substeps: treated as non-finite
 
 
+def static_share(dt: float, stable_dt: float) -> float:
+    """Share [1] of the compression a substep of dt [s] starts with that its density solve removes:
+    all of it, unless the substep is shorter than half the stable one, ``stable_dt`` [s] (its CFL
+    limit; 0: unknown), and then ``2 dt / stable_dt``.
+
+    Removed within dt, a compression e needs a velocity of about e h / dt, in the DFSPH and the
+    PCISPH solves alike. A substep shorter than half the stable one is one the caller chose (the CFL
+    rule splits a step into equal substeps of at least half the limit): a 10 us step of a fluid at
+    rest, whose walls over-support a box's edges by a fraction of a per cent, set a tenth of a 10k
+    dam break moving at over 1 m/s (DFSPH) and a 2k cube's at 9 m/s (PCISPH). Relaxed, the
+    compression goes at the rate a stable substep removes it, whatever the step's length.
+    """
+    if stable_dt <= 0.0:
+        return 1.0
+    return min(1.0, 2.0 * dt / stable_dt)
+
+
 @ti.func
 def _rotate(w: vec3, tau: ti.f32, u: vec3) -> vec3:
     """Rotate u by the angle |w| tau about w (Rodrigues' formula)."""

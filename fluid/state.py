@@ -82,6 +82,7 @@ class FluidState:
         self.rho, self.p = ti.field(ti.f32), ti.field(ti.f32)  # kg/m^3, Pa
         self.pbar = ti.field(ti.f32)  # boundary pressure extrapolated from the neighbours [Pa]
         self.pdelta = ti.field(ti.f32)  # PCISPH per-particle correction factor [Pa m^3/kg]
+        self.rho_start = ti.field(ti.f32)  # PCISPH: density at the substep's start [kg/m^3]
         self.nbc, self.bnbc = ti.field(ti.i32), ti.field(ti.i32)  # neighbour counts
         self.vstar, self.vbnd = v3(), v3()  # implicit viscosity: explicit velocity, boundary term [m/s]
         self.vvis = v3()  # implicit viscosity: the solve's iterate, the velocity after it [m/s]
@@ -95,7 +96,7 @@ class FluidState:
         self.div_on = ti.field(ti.i32)
         self.kap, self.ksum = ti.field(ti.f32), ti.field(ti.f32)
         _each(fb, ti.i, cap,
-            self.x, self.v, self.acc, self.ap, self.rho, self.p, self.pbar, self.pdelta, self.nbc, self.bnbc, self.vstar, self.vbnd, self.ncol,
+            self.x, self.v, self.acc, self.ap, self.rho, self.p, self.pbar, self.pdelta, self.rho_start, self.nbc, self.bnbc, self.vstar, self.vbnd, self.ncol,
             self.vdiag, self.alpha, self.gwall, self.gwall_rate, self.div_on, self.kap, self.ksum, self.vvis, self.cg_r, self.cg_p,
             self.cg_ap,
         )  # fmt: skip

@@ -142,13 +142,14 @@ def test_dfsph_brings_a_disturbed_lattice_to_rest_below_its_tolerance():
     assert info.max_density_error < 1e-3 and info.max_speed < 1e-3, info
 
 
-def _released_cube(first_step: float | None) -> np.ndarray:
-    """Speeds [m/s] of a 1 m cube (2k particles, DFSPH at 0.01 %) released in a box corner, 1/120 s
+def _released_cube(solver: SolverKind, first_step: float | None) -> np.ndarray:
+    """Speeds [m/s] of a 1 m cube (2k particles, solved to 0.01 %) released in a box corner, 1/120 s
     after an optional first step of ``first_step`` seconds."""
     cfg = FluidConfig(
         preset=water(surface_tension=0.0, viscosity=0.5),
         particle_radius=1 / 26,
-        solver=SolverKind.DFSPH,
+        solver=solver,
+        pcisph_tolerance=1e-4,
         dfsph_tolerance=1e-4,
         dfsph_divergence_tolerance=1e-4,
         domain_min=(-0.05, -0.05, -0.05),
@@ -165,13 +166,14 @@ def _released_cube(first_step: float | None) -> np.ndarray:
     return np.linalg.norm(w.velocities(), axis=1)
 
 
-def test_dfsph_a_short_first_step_leaves_a_released_cube_as_a_run_from_rest():
-    """A 10 us step before the 1/120 s one must not set the cube moving: a solve that undid the
+@pytest.mark.parametrize("solver", [SolverKind.DFSPH, SolverKind.PCISPH])
+def test_a_short_first_step_leaves_a_released_cube_as_a_run_from_rest(solver):
+    """A 10 us step before the 1/120 s one must not set the cube moving. A solve that undid the
     walls' static error (a fraction of a per cent in the box's edges) within 10 us, at ~error * h /
-    dt, set the 90th-percentile speed at 1.79 m/s against 0.15 m/s from rest, and bounded per
-    iteration, not per solve, it had flung the cube's faces at 20 m/s. The energy bound sqrt(2 g H)
-    holds either way."""
-    from_rest, after_short = _released_cube(None), _released_cube(1e-5)
+    dt, set the 90th-percentile speed at 1.79 m/s against 0.15 m/s from rest (DFSPH; bounded per
+    iteration, not per solve, it had flung the cube's faces at 20 m/s) and at 9.2 m/s against
+    0.21 m/s (PCISPH, the fastest particle at 24.5 m/s). The energy bound sqrt(2 g H) holds."""
+    from_rest, after_short = _released_cube(solver, None), _released_cube(solver, 1e-5)
     p90_rest, p90_short = np.percentile(from_rest, 90), np.percentile(after_short, 90)
     assert p90_short < 1.2 * p90_rest + 0.01, (p90_short, p90_rest)
     assert after_short.max() < np.sqrt(2 * G * 1.0)
