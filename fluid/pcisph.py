@@ -7,7 +7,9 @@ is below the tolerance; then the implicit viscosity (shared with WCSPH) acts on 
 pressure leaves, as in DFSPH (fluid.dfsph: before the pressure, the no-slip walls' drag on the
 substep's gravity carries a share of a resting column's weight). The pressure starts from a share
 of the previous substep's (a warm start, as in IISPH and DFSPH): S&P start from p = 0, which needs
-as many iterations as a column has particle layers just to rebuild the hydrostatic pressure.
+as many iterations as a column has particle layers just to rebuild the hydrostatic pressure. A
+substep much shorter than its CFL limit corrects only a share of the compression it starts with
+(:func:`fluid.stages.static_share`): corrected within 10 us, it flung a resting cube at 24 m/s.
 ``delta`` (S&P 2009, eq. 8) is precomputed for a particle with a filled neighbourhood on the
 emission lattice; here it is evaluated per particle (walls make the response of a particle to its
 own pressure much stiffer), floored by the prototype's, and under-relaxed by OMEGA. One kernel launch to prepare, one per iteration, one to finish.
