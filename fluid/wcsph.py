@@ -25,8 +25,8 @@ class WCSPHSolver:
         self.st = st
         self.viscosity = ViscositySolver(st, *viscosity)
         self.last_iterations = 0
-        # CFL limit of the next substep [s] (0: unknown), set by FluidWorld.step; the DFSPH density
-        # solve relaxes the compression a substep much shorter than it starts with
+        # CFL limit of the next substep [s] (0: unknown), set by FluidWorld.step; the DFSPH and PCISPH
+        # solves relax the compression a substep much shorter than it starts with (stages.static_share)
         self.stable_dt = 0.0
 
     @ti.kernel

@@ -540,10 +540,10 @@ class FluidWorld:
         """
         if not isinstance(dt, int | float) or not math.isfinite(dt) or dt <= 0:
             raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
-        lim = self.cfl_limit()
         if substeps is not None:
             if not isinstance(substeps, int) or isinstance(substeps, bool) or substeps < 1:
                 raise ValueError(f"substeps must be an integer >= 1 or None, got {substeps!r}")
+            lim = self.cfl_limit()  # equal substeps: the step's limit holds for all of them
             if dt / substeps > lim * (1 + 1e-6):
                 need = math.ceil(dt / lim)
                 raise ValueError(
