@@ -43,8 +43,13 @@ sums above; the system is not symmetric, but both gradients of a pair point alon
 so every term of the diagonal is positive and the Jacobi iteration converges as before. (A rate
 taken with the spiky gradient only approximates the summed density's, by a share that grows with
 the substep: on the benchmark's dam break a free-running solve at 0.01 % left 0.14 % mean
-compression and needed half again as many iterations.) Stable for ``dt <= cfl * 2r / v_max``
-(no sound speed): about 20 times the WCSPH substep at the kitchen's speeds.
+compression and needed half again as many iterations.) The positions hold over the substep, so
+each pair's kick weight (``m grad W_ij`` over ``x_i - x_j``, ``FluidState.nbw``) is computed once,
+with the density, for every iteration of both solves, and each particle's ``kappa_i / rho_i`` once
+per iteration: a kick then takes no square root or division per pair (on the benchmark's 10k dam
+break at 0.03 %, an iteration took 2.5-2.6 ms against 3.4-3.5 ms on one thread, 1.7-1.8 against
+2.1 ms on two). Stable for ``dt <= cfl * 2r / v_max`` (no sound speed): about 20 times the WCSPH
+substep at the kitchen's speeds.
 """
 
 import numpy as np
@@ -57,8 +62,9 @@ from .kernels import (
     poly6,
     poly6_grad,
     poly6_grad_np,
-    spiky_grad,
+    poly6_grad_weight,
     spiky_grad_np,
+    spiky_grad_weight,
     vec3,
     wall_slice_poly6,
     wall_slice_spiky,
@@ -90,14 +96,20 @@ KICK_SHARE = 0.7
 
 
 @ti.func
+def _grad_weight(st: ti.template(), r2: ti.f32, h: ti.f32) -> ti.f32:
+    """w with the kick's kernel gradient (FluidConfig.dfsph_gradient) = w (x_i - x_j), taking r^2 [1/m^5]."""
+    w = 0.0
+    if ti.static(st.dfsph_spiky):
+        w = st.grad_scale * spiky_grad_weight(ti.sqrt(r2), h)
+    else:
+        w = poly6_grad_weight(r2, h)
+    return w
+
+
+@ti.func
 def _grad(st: ti.template(), r: vec3, h: ti.f32) -> vec3:
     """The kick's kernel gradient (FluidConfig.dfsph_gradient) [1/m^4]."""
-    g = ti.Vector([0.0, 0.0, 0.0])
-    if ti.static(st.dfsph_spiky):
-        g = st.grad_scale * spiky_grad(r, r.norm(), h)
-    else:
-        g = poly6_grad(r, r.dot(r), h)
-    return g
+    return _grad_weight(st, r.dot(r), h) * r
 
 
 @ti.func
@@ -136,7 +148,9 @@ def _density_and_factor(st: ti.template(), i: ti.i32, nb: ti.i32, floor: ti.f32)
         r = xi - st.x[st.nbl[i, k]]
         r2 = r.dot(r)
         rho += st.mass * poly6(r2, h)
-        g = st.mass * _grad(st, r, h)
+        w = st.mass * _grad_weight(st, r2, h)
+        st.nbw[i, k] = w  # the kicks of both solves reuse it (the positions hold over the substep)
+        g = w * r
         gr = st.mass * poly6_grad(r, r2, h)
         s += g
         s_rate += gr
@@ -194,13 +208,12 @@ def _kick(st: ti.template(), i: ti.i32, dt: ti.f32, wscale: ti.f32):
     ``wscale`` = (substep weight) / dt, goes to the bodies' wrench (Akinci et al. 2012, eq. 11)."""
     h = st.h
     xi = st.x[i]
-    ki = st.kap[i] / st.rho[i]
+    ki = st.kr[i]
     st.ksum[i] += st.kap[i]
     dv = ti.Vector([0.0, 0.0, 0.0])
     for k in range(st.nbc[i]):
         j = st.nbl[i, k]
-        r = xi - st.x[j]
-        dv -= st.mass * (ki + st.kap[j] / st.rho[j]) * _grad(st, r, h)
+        dv -= (ki + st.kr[j]) * st.nbw[i, k] * (xi - st.x[j])
     if ki != 0.0:
         for k in range(st.bnbc[i]):
             b = st.bnbl[i, k]
@@ -241,6 +254,7 @@ def _residual(st: ti.template(), i: ti.i32, dt: ti.f32, relax: ti.f32, density: 
     # near a box's faces flung a resting cube at 20 m/s); the rest later.
     cap = st.rho0 * st.max_correction_speed * dt / st.h * st.alpha[i] / (dt * dt)
     st.kap[i] = ti.min(e * st.alpha[i] / (dt * dt), ti.max(cap - st.ksum[i], 0.0))
+    st.kr[i] = st.kap[i] / st.rho[i]
     return e / st.rho0
 
 
@@ -294,6 +308,7 @@ class DFSPHSolver(WCSPHSolver):
         ti.loop_config(serialize=st.serial)
         for i in range(n):
             st.kap[i] = WARM_START * st.kstore[slot, i] / (dt * dt)
+            st.kr[i] = st.kap[i] / st.rho[i]
             st.ksum[i] = 0.0
         ti.loop_config(serialize=st.serial)
         for i in range(n):

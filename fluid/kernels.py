@@ -36,14 +36,20 @@ def poly6(r2: ti.f32, h: ti.f32) -> ti.f32:
 
 
 @ti.func
-def poly6_grad(rv: vec3, r2: ti.f32, h: ti.f32) -> vec3:
-    """grad W_poly6 = -945/(32 pi h^9) (h^2 - r^2)^2 rv [1/m^4]."""
-    res = ti.Vector([0.0, 0.0, 0.0])
+def poly6_grad_weight(r2: ti.f32, h: ti.f32) -> ti.f32:
+    """w with grad W_poly6 = w rv: -945/(32 pi h^9) (h^2 - r^2)^2 for r < h (takes r^2) [1/m^5]."""
+    res = 0.0
     h2 = h * h
     if r2 < h2:
         q = h2 - r2
-        res = -945.0 / (32.0 * PI * h**9) * q * q * rv
+        res = -945.0 / (32.0 * PI * h**9) * q * q
     return res
+
+
+@ti.func
+def poly6_grad(rv: vec3, r2: ti.f32, h: ti.f32) -> vec3:
+    """grad W_poly6 = -945/(32 pi h^9) (h^2 - r^2)^2 rv [1/m^4]."""
+    return poly6_grad_weight(r2, h) * rv
 
 
 @ti.func
@@ -58,13 +64,19 @@ def poly6_lap(r2: ti.f32, h: ti.f32) -> ti.f32:
 
 # --- Mueller et al. 2003, eq. (21): spiky gradient (pressure) -----------------------------------------
 @ti.func
-def spiky_grad(rv: vec3, r: ti.f32, h: ti.f32) -> vec3:
-    """grad W_spiky = -45/(pi h^6) (h - r)^2 rv/r for 0 < r < h [1/m^4]."""
-    res = ti.Vector([0.0, 0.0, 0.0])
+def spiky_grad_weight(r: ti.f32, h: ti.f32) -> ti.f32:
+    """w with grad W_spiky = w rv: -45/(pi h^6) (h - r)^2 / r for 0 < r < h [1/m^5]."""
+    res = 0.0
     if 1e-9 < r < h:
         q = h - r
-        res = -45.0 / (PI * h**6) * q * q / r * rv
+        res = -45.0 / (PI * h**6) * q * q / r
     return res
+
+
+@ti.func
+def spiky_grad(rv: vec3, r: ti.f32, h: ti.f32) -> vec3:
+    """grad W_spiky = -45/(pi h^6) (h - r)^2 rv/r for 0 < r < h [1/m^4]."""
+    return spiky_grad_weight(r, h) * rv
 
 
 # --- Mueller et al. 2003, eq. (22): viscosity kernel Laplacian ----------------------------------------

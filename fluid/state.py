@@ -95,10 +95,11 @@ class FluidState:
         self.alpha, self.gwall, self.gwall_rate = ti.field(ti.f32), v3(), v3()
         self.div_on = ti.field(ti.i32)
         self.kap, self.ksum = ti.field(ti.f32), ti.field(ti.f32)
+        self.kr = ti.field(ti.f32)  # DFSPH: kap / rho of the current iteration, what a kick applies
         _each(fb, ti.i, cap,
             self.x, self.v, self.acc, self.ap, self.rho, self.p, self.pbar, self.pdelta, self.rho_start, self.nbc, self.bnbc, self.vstar, self.vbnd, self.ncol,
-            self.vdiag, self.alpha, self.gwall, self.gwall_rate, self.div_on, self.kap, self.ksum, self.vvis, self.cg_r, self.cg_p,
-            self.cg_ap,
+            self.vdiag, self.alpha, self.gwall, self.gwall_rate, self.div_on, self.kap, self.ksum, self.kr, self.vvis, self.cg_r,
+            self.cg_p, self.cg_ap,
         )  # fmt: skip
         self.xp = v3()  # (2, capacity) predicted positions, double buffered (PCISPH) [m]
         self.kstore = ti.field(ti.f32)  # (2, capacity) DFSPH warm start: [0] divergence, [1] density solve
@@ -107,6 +108,9 @@ class FluidState:
         # one slot more than a list holds: the neighbour search writes every candidate there first
         fb.dense(ti.ij, (cap, self.max_nb + 1)).place(self.nbl)
         fb.dense(ti.ij, (cap, self.max_bnb + 1)).place(self.bnbl)
+        # DFSPH: per fluid pair (i, nbl[i, k]), the kick's m grad W_ij / (x_i - x_j), fixed over a substep [kg/m^5]
+        self.nbw = ti.field(ti.f32)
+        fb.dense(ti.ij, (cap, self.max_nb)).place(self.nbw)
         # boundary particles (Akinci et al. 2012)
         self.bx, self.bv, self.bx_body = v3(), v3(), v3()  # world m, world m/s, body-frame m
         self.bpsi, self.bbody = ti.field(ti.f32), ti.field(ti.i32)  # psi = rho0 V_b [kg], body id
