@@ -122,6 +122,7 @@ def worker_ours(solver: str, n: int, t_end: float, tol: float, frame_dt: float =
         "max_err": max(errs),
         "mean_err": max(means),
         "threads": fluid.backend.num_threads(),
+        "pinned": fluid.backend.pinned_cpus(),
     }
 
 
@@ -307,7 +308,9 @@ def _gl_dispatch() -> str | None:
 
 
 def _run(args: list[str], threads: int, preload: str | None = None, timeout: float = 900) -> dict:
-    env = dict(os.environ, PANCAKE_FLUID_THREADS=str(threads), OMP_NUM_THREADS=str(threads))
+    # both codes' threads bound to CPUs: ours pins its pool (fluid.backend), OpenMP on OMP_PROC_BIND
+    env = {"OMP_PROC_BIND": "true", **os.environ}
+    env.update(PANCAKE_FLUID_THREADS=str(threads), OMP_NUM_THREADS=str(threads))
     if preload:
         env["LD_PRELOAD"] = preload
     cmd = [sys.executable, os.path.abspath(__file__), "--worker", *args]
@@ -399,7 +402,7 @@ def main() -> None:
         "take each code's fastest run, so '1 2' compares each at its best on two cores",
     )  # fmt: skip
     ap.add_argument(
-        "--tolerances", type=float, nargs="+", default=[0.001, 0.0003, 0.0001],
+        "--tolerances", type=float, nargs="+", default=[0.001, 0.0003, 0.0002, 0.0001],
         help="mean relative density errors the iterative solvers (both codes) run at",
     )  # fmt: skip
     ap.add_argument(
@@ -426,6 +429,7 @@ def main() -> None:
     counts = " and ".join(map(str, a.threads))
     print(f"# dam break, 1 m cube in a {BOX[0]} x {BOX[1]} x {BOX[2]} m box; threads {counts}")
     print(f"# machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start (shared)")
+    print("# threads bound to CPUs: ours' pool pinned (fluid.backend), SPlisHSPlasH's by OMP_PROC_BIND=true")
     print(
         "| solver                 |      n | wall s / s | particle-steps/s | max density err | mean compr. |"
         " substeps | front m | thr | load |"
@@ -439,6 +443,8 @@ def main() -> None:
         results = _size_runs(n, t_end, a.tolerances, a.threads, None if a.no_splash else preload, a.frame_dt)
         for name, res in results.items():
             print(_row(name, res))
+            if res.get("threads", 1) > 1 and res.get("pinned") == []:
+                print("|   (its thread pool was not pinned: fluid.backend found another thread layout) |")
         if not a.no_splash and preload is None:
             print("| SPlisHSPlasH           | skipped: libGLdispatch.so.0 not found by ldconfig")
         for line in _equal_accuracy(results, n, t_end):
