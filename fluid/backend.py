@@ -16,6 +16,7 @@ benchmark's 10k dam break (``benchmarks/fluid_bench.py``; three processes), and 
 from __future__ import annotations
 
 import os
+import time
 from typing import Literal
 
 import taichi as ti
@@ -28,6 +29,7 @@ ENV_PIN = "PANCAKE_FLUID_PIN_THREADS"
 _VALID: tuple[str, ...] = ("cpu", "cuda")
 _current: str | None = None
 _pinned: list[int] = []  # the CPU each pool worker is pinned to, in the pool's order
+_PIN_LOOKS, _PIN_LOOK_INTERVAL = 5, 0.01  # looks at the thread list before giving up pinning [1], [s]
 
 
 def requested_arch(arch: str | None = None) -> str:
@@ -70,24 +72,29 @@ def _native_threads() -> set[int]:
         return set()
 
 
-def _pin_pool(created: list[int], threads: int) -> list[int]:
+def _pin_pool(before: set[int], threads: int) -> list[int]:
     """Pin Taichi's CPU thread pool, one worker per CPU of this process, and return the CPUs.
 
-    ``created``: the ids of the threads ``ti.init`` started, in creation order. Taichi's LLVM
-    program starts its compile workers (``num_compile_threads``) and then the runtime's pool of
-    ``cpu_max_num_threads`` workers, so the pool is the last ``threads`` of them. Another count
-    means another layout: nothing is pinned rather than a wrong thread.
+    ``before``: the thread ids from before ``ti.init``. Taichi's LLVM program starts its compile
+    workers (``num_compile_threads``) and then the runtime's pool of ``cpu_max_num_threads``
+    workers, so the pool is the last ``threads`` of the threads it started (ids rise in creation
+    order). Another count means another layout, or a passing thread of someone else's: looked at
+    again a few times, then nothing is pinned rather than a wrong thread (one benchmark run in
+    fourteen saw such a count once).
     """
     if not hasattr(os, "sched_setaffinity"):
         return []
-    compile_threads = int(ti.lang.impl.current_cfg().num_compile_threads)
-    if len(created) != compile_threads + threads:
-        return []
-    cpus = sorted(os.sched_getaffinity(0))
-    pinned = [cpus[k % len(cpus)] for k in range(threads)]
-    for tid, cpu in zip(created[-threads:], pinned, strict=True):
-        os.sched_setaffinity(tid, {cpu})
-    return pinned
+    expected = int(ti.lang.impl.current_cfg().num_compile_threads) + threads
+    for _ in range(_PIN_LOOKS):
+        created = sorted(_native_threads() - before)
+        if len(created) == expected:
+            cpus = sorted(os.sched_getaffinity(0))
+            pinned = [cpus[k % len(cpus)] for k in range(threads)]
+            for tid, cpu in zip(created[-threads:], pinned, strict=True):
+                os.sched_setaffinity(tid, {cpu})
+            return pinned
+        time.sleep(_PIN_LOOK_INTERVAL)
+    return []
 
 
 def init_backend(arch: str | None = None, threads: int | None = None, pin: bool | None = None) -> str:
@@ -132,7 +139,7 @@ def init_backend(arch: str | None = None, threads: int | None = None, pin: bool 
     else:
         ti.init(arch=ti.cpu, offline_cache=True, default_fp=ti.f32, log_level=ti.WARN, **extra)
         if n_threads > 1 and pin_pool:
-            _pinned[:] = _pin_pool(sorted(_native_threads() - before), n_threads)
+            _pinned[:] = _pin_pool(before, n_threads)
     _current = name
     return name
 
