@@ -55,6 +55,7 @@ POUR_RATE_HZ = 60  # the kitchen steps its batter once per 60 Hz command (sim.ba
 DIVERGENCE_TOLERANCE = 0.001
 EQUAL_ACCURACY_BARS = {"max_err": (0.01, 0.02, 0.03), "mean_err": (0.01, 0.001)}  # [1]
 ERROR_NAMES = {"max_err": "max density error", "mean_err": "mean compression"}
+GOAL_MAX_ERROR = 0.01  # the fluid issue's "equal accuracy" [1]
 
 
 def radius_for(n: int) -> float:
@@ -371,25 +372,37 @@ def _size_runs(
     return results
 
 
+def _fastest(
+    results: dict, code: str, key: str = "max_err", bar: float = math.inf
+) -> tuple[str, float] | None:
+    """(name, wall s per simulated s) of ``code``'s fastest finished run with ``results[key] <= bar``."""
+    fits = {
+        k: v["wall"] / v["sim"]
+        for k, v in results.items()
+        if k.startswith(code) and "error" not in v and v[key] <= bar
+    }
+    return min(fits.items(), key=lambda kv: kv[1]) if fits else None
+
+
 def _equal_accuracy(results: dict, n: int, t_end: float) -> list[str]:
-    """Ratio lines ours / SPlisHSPlasH of the fastest runs within each density-error bar."""
+    """Ratio lines ours / SPlisHSPlasH of the fastest runs within each density-error bar, then the
+    issue's goal: ours within max error 1 % against SPlisHSPlasH's fastest run at any accuracy (its best
+    solver, which need not reach the bar)."""
     lines = []
     for key, bar in ((key, bar) for key, bars in EQUAL_ACCURACY_BARS.items() for bar in bars):
-        best = {}
-        for code in ("ours", "SPlisH"):
-            fits = {
-                k: v["wall"] / v["sim"]
-                for k, v in results.items()
-                if k.startswith(code) and "error" not in v and v[key] <= bar
-            }
-            best[code] = min(fits.items(), key=lambda kv: kv[1]) if fits else None
-        o, t = best["ours"], best["SPlisH"]
+        o, t = _fastest(results, "ours", key, bar), _fastest(results, "SPlisH", key, bar)
         head = f"| n~{n}, {ERROR_NAMES[key]} <= {100 * bar:g} %:"
         if o and t:
             lines.append(f"{head} {o[0]} / {t[0]} = {o[1] / t[1]:.2f} (wall s per simulated s, {t_end} s) |")
         else:
             missing = " and ".join(c for c, b in (("ours", o), ("SPlisHSPlasH", t)) if b is None)
             lines.append(f"{head} no run of {missing} within the bar |")
+    o, t = _fastest(results, "ours", "max_err", GOAL_MAX_ERROR), _fastest(results, "SPlisH")
+    if o and t:
+        lines.append(
+            f"| n~{n}, goal: ours within max error {100 * GOAL_MAX_ERROR:g} % against SPlisHSPlasH's fastest"
+            f" at any error: {o[0]} / {t[0]} = {o[1] / t[1]:.2f} |"
+        )
     return lines
 
 
