@@ -3,6 +3,7 @@
     python benchmarks/fluid_bench.py               # 2k, 10k, 50k particles, all solvers, and the pour
     python benchmarks/fluid_bench.py --sizes 2000 10000 --threads 1 2   # each code at 1 and 2 threads
     python benchmarks/fluid_bench.py --sizes 10000 --tolerances 0.001 0.0003 --no-pour
+    python benchmarks/fluid_bench.py --sizes 10000 --solvers dfsph --threads 1 2 --repeat 3 --no-pour
 
 Dam break: a 1 m water cube in the corner of a 4 x 3 x 1.5 m box, no surface tension, the same
 fluid in both codes (rest density 1000 kg/m^3, viscosity 0.5 Pa s). Each run is a fresh process
@@ -25,7 +26,10 @@ a solve leaves: ours ``*_tolerance``, SPlisHSPlasH ``maxError`` in per cent; DFS
 at both codes' default, 0.1 %), and the ratio is given
 at equal accuracy: the fastest run of each code whose error is within a bar (max error 1, 2, 3 %;
 mean compression 1, 0.1 %), so a fast but compressed run never counts against an accurate one.
-Timings on a shared machine are noisy: rerun before trusting a ratio. Not a test.
+Timings on a shared machine are noisy (a burst of load from elsewhere can halve a run's speed): the
+two codes' matching runs go in turn, so that a burst hits both alike, and ``--repeat K`` runs every
+row K times and reports its fastest run (the least disturbed, as ``timeit`` does) and its slowest's
+time. Rerun before trusting a ratio. Not a test.
 """
 
 from __future__ import annotations
@@ -49,6 +53,7 @@ RHO0 = 1000.0
 # ran its default 0.01 m^2/s: a fluid 20 times as viscous as ours)
 VISCOSITY = 0.5
 SPLASH_METHODS = {"WCSPH": 0, "PCISPH": 1, "DFSPH": 4}
+SOLVERS = ("wcsph", "pcisph", "dfsph")  # ours, by fluid.SolverKind value; SPlisHSPlasH's by name
 POUR_RATE_HZ = 60  # the kitchen steps its batter once per 60 Hz command (sim.batter) [Hz]
 # DFSPH's divergence solve, both codes: mean relative density change per substep (SPlisHSPlasH's
 # maxErrorV, in per cent there; the default of both) [1]. The density solve runs at each tolerance.
@@ -329,46 +334,78 @@ def _run(args: list[str], threads: int, preload: str | None = None, timeout: flo
 def _row(name: str, res: dict) -> str:
     if "error" in res:
         return f"| {name:<22} | {'-':>6} | {'failed: ' + res['error'][:70]}"
-    s_per_s = res["wall"] / res["sim"]
+    s_per_s, slowest = res["wall"] / res["sim"], res.get("wall_max", res["wall"]) / res["sim"]
     psteps = res["n"] * res["substeps"] / res["wall"]
     return (
-        f"| {name:<22} | {res['n']:>6} | {s_per_s:>10.2f} | {psteps:>12.3g} | {100 * res['max_err']:>8.2f} % |"
+        f"| {name:<22} | {res['n']:>6} | {s_per_s:>10.2f} | {slowest:>7.2f} | {psteps:>12.3g} |"
+        f" {100 * res['max_err']:>8.2f} % |"
         f" {100 * res['mean_err']:>8.3f} % | {res['substeps']:>8} | {res['front']:>7.2f} | {res['threads']:>3} |"
         f" {res['load']:>4.1f} |"
     )
 
 
-def _runs_of(
+def _configs(
     code: str,
     n: int,
     t_end: float,
     tolerances: list[float],
     threads: list[int],
-    preload: str | None,
+    solvers: list[str],
     frame_dt: float,
 ):
-    """(row name, worker result) of one code's solvers; the iterative ones at every tolerance, each
-    at every thread count (named in the row when there are several; ``frame_dt``: ours steps in
-    frames of that length [s], 0 = free; SPlisHSPlasH always runs free)."""
-    solvers = ("wcsph", "pcisph", "dfsph") if code == "ours" else tuple(SPLASH_METHODS)
+    """(row name, worker arguments, thread count) of one code's runs at one size: each solver, the
+    iterative ones at every tolerance, each at every thread count (named in the row when there are
+    several; ``frame_dt``: ours steps in frames of that length [s], 0 = free; SPlisHSPlasH always
+    runs free)."""
+    label = "ours" if code == "ours" else "SPlisHSPlasH"
     for solver in solvers:
-        iterative = solver.lower() != "wcsph"
+        iterative = solver != "wcsph"
         for tol in tolerances if iterative else tolerances[:1]:
             for count in threads:
-                label = "ours" if code == "ours" else "SPlisHSPlasH"
                 name = f"{label} {solver.upper()}" + (f" {100 * tol:g} %" if iterative else "")
                 name += f" x{count}" if len(threads) > 1 else ""
                 frame = [str(frame_dt)] if code == "ours" else []
-                yield name, _run([code, solver, str(n), str(t_end), str(tol), *frame], count, preload)
+                yield (
+                    name,
+                    [
+                        code,
+                        solver if code == "ours" else solver.upper(),
+                        str(n),
+                        str(t_end),
+                        str(tol),
+                        *frame,
+                    ],
+                    count,
+                )
 
 
 def _size_runs(
-    n: int, t_end: float, tolerances: list[float], threads: list[int], preload: str | None, frame_dt: float
+    n: int,
+    t_end: float,
+    tolerances: list[float],
+    threads: list[int],
+    solvers: list[str],
+    preload: str | None,
+    frame_dt: float,
+    repeat: int,
 ) -> dict:
-    """Every run at one size: ours always, SPlisHSPlasH when its library can be preloaded."""
-    results = dict(_runs_of("ours", n, t_end, tolerances, threads, None, frame_dt))
-    if preload is not None:
-        results.update(_runs_of("splash", n, t_end, tolerances, threads, preload, frame_dt))
+    """Every run at one size, ours always, SPlisHSPlasH when its library can be preloaded: the two
+    codes' matching runs in turn, so that a burst of load on the shared machine hits both alike, for
+    ``repeat`` rounds; per row the fastest run (by wall time), with the slowest's wall time added as
+    ``"wall_max"``."""
+    codes = ["ours"] + (["splash"] if preload is not None else [])
+    runs = [list(_configs(code, n, t_end, tolerances, threads, solvers, frame_dt)) for code in codes]
+    order = [run for pair in zip(*runs, strict=True) for run in pair]
+    results: dict[str, dict] = {name: {} for code_runs in runs for name, _, _ in code_runs}
+    for _ in range(repeat):
+        for name, args, count in order:
+            res = _run(args, count, preload if args[0] == "splash" else None)
+            prev = results[name]
+            if not prev or "error" in prev:
+                results[name] = res
+            elif "error" not in res:
+                slowest = max(prev.get("wall_max", prev["wall"]), res["wall"])
+                results[name] = {**min(prev, res, key=lambda r: r["wall"]), "wall_max": slowest}
     return results
 
 
@@ -422,12 +459,22 @@ def main() -> None:
         "--frame-dt", type=float, default=0.0,
         help="ours steps the dam break in frames of this length [s], as the kitchen does (default: free)",
     )  # fmt: skip
+    ap.add_argument(
+        "--solvers", nargs="+", choices=SOLVERS, default=list(SOLVERS),
+        help="the solvers both codes run (SPlisHSPlasH's namesakes)",
+    )  # fmt: skip
+    ap.add_argument(
+        "--repeat", type=int, default=1,
+        help="rounds of every run; a row gives its fastest (the least disturbed) and the slowest's time",
+    )  # fmt: skip
     ap.add_argument("--no-pour", action="store_true")
     ap.add_argument("--no-splash", action="store_true")
     ap.add_argument("--pour-radius", type=float, default=0.002, help="batter particle radius [m]")
     ap.add_argument("--pour-time", type=float, default=2.0)
     ap.add_argument("--worker", nargs="+", help=argparse.SUPPRESS)
     a = ap.parse_args()
+    if a.repeat < 1:
+        ap.error(f"--repeat: at least 1, got {a.repeat}")
     if a.worker:
         kind, *rest = a.worker
         if kind == "ours":
@@ -444,16 +491,29 @@ def main() -> None:
     print(f"# machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start (shared)")
     print("# threads bound to CPUs: ours' pool pinned (fluid.backend), SPlisHSPlasH's by OMP_PROC_BIND=true")
     print(
-        "| solver                 |      n | wall s / s | particle-steps/s | max density err | mean compr. |"
-        " substeps | front m | thr | load |"
+        f"# each row: the fastest of {a.repeat} round(s) (slowest: the slowest's wall s / s); the two codes'"
+        " matching runs in turn"
     )
     print(
-        "|------------------------|--------|------------|------------------|-----------------|-------------|"
-        "----------|---------|-----|------|"
+        "| solver                 |      n | wall s / s | slowest | particle-steps/s | max density err |"
+        " mean compr. | substeps | front m | thr | load |"
+    )
+    print(
+        "|------------------------|--------|------------|---------|------------------|-----------------|"
+        "-------------|----------|---------|-----|------|"
     )
     for n in a.sizes:
         t_end = sim_window(n)
-        results = _size_runs(n, t_end, a.tolerances, a.threads, None if a.no_splash else preload, a.frame_dt)
+        results = _size_runs(
+            n,
+            t_end,
+            a.tolerances,
+            a.threads,
+            a.solvers,
+            None if a.no_splash else preload,
+            a.frame_dt,
+            a.repeat,
+        )
         for name, res in results.items():
             print(_row(name, res))
             if res.get("threads", 1) > 1 and res.get("pinned") == []:
