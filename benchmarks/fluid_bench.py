@@ -29,7 +29,9 @@ mean compression 1, 0.1 %), so a fast but compressed run never counts against an
 Timings on a shared machine are noisy (a burst of load from elsewhere can halve a run's speed): the
 two codes' matching runs go in turn, so that a burst hits both alike, and ``--repeat K`` runs every
 row K times and reports its fastest run (the least disturbed, as ``timeit`` does) and its slowest's
-time. Rerun before trusting a ratio. Not a test.
+time. ``steal`` is the share of the machine's CPU time the hypervisor took during that run (from
+/proc/stat; 10-23 % in some 10 s windows on the 2-core machine these figures come from). Rerun
+before trusting a ratio. Not a test.
 """
 
 from __future__ import annotations
@@ -313,6 +315,26 @@ def _gl_dispatch() -> str | None:
     return None
 
 
+def _cpu_ticks() -> tuple[int, int] | None:
+    """(steal, total) clock ticks of all CPUs since boot, from /proc/stat (None off Linux): steal is
+    time the hypervisor ran something else while this machine's CPUs had work."""
+    try:
+        with open("/proc/stat") as f:
+            ticks = [int(v) for v in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    return (ticks[7] if len(ticks) > 7 else 0), sum(ticks)
+
+
+def _steal_share(before: tuple[int, int] | None) -> float:
+    """The share of the CPUs' time since ``before`` (``_cpu_ticks()``) that the hypervisor took
+    (NaN where unknown)."""
+    after = _cpu_ticks()
+    if before is None or after is None or after[1] <= before[1]:
+        return math.nan
+    return (after[0] - before[0]) / (after[1] - before[1])
+
+
 def _run(args: list[str], threads: int, preload: str | None = None, timeout: float = 900) -> dict:
     # both codes' threads bound to CPUs: ours pins its pool (fluid.backend), OpenMP on OMP_PROC_BIND
     env = {"OMP_PROC_BIND": "true", **os.environ}
@@ -320,13 +342,14 @@ def _run(args: list[str], threads: int, preload: str | None = None, timeout: flo
     if preload:
         env["LD_PRELOAD"] = preload
     cmd = [sys.executable, os.path.abspath(__file__), "--worker", *args]
+    ticks = _cpu_ticks()
     try:
         p = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
     except subprocess.TimeoutExpired:
         return {"error": f"timed out after {timeout:.0f} s"}
     for line in reversed(p.stdout.splitlines()):
         if line.startswith("{"):
-            return {**json.loads(line), "load": os.getloadavg()[0]}
+            return {**json.loads(line), "load": os.getloadavg()[0], "steal": _steal_share(ticks)}
     tail = (p.stderr or p.stdout).strip().splitlines()[-3:]
     return {"error": f"exit {p.returncode}: {' | '.join(tail)}"}
 
@@ -340,7 +363,7 @@ def _row(name: str, res: dict) -> str:
         f"| {name:<22} | {res['n']:>6} | {s_per_s:>10.2f} | {slowest:>7.2f} | {psteps:>12.3g} |"
         f" {100 * res['max_err']:>8.2f} % |"
         f" {100 * res['mean_err']:>8.3f} % | {res['substeps']:>8} | {res['front']:>7.2f} | {res['threads']:>3} |"
-        f" {res['load']:>4.1f} |"
+        f" {res['load']:>4.1f} | {100 * res['steal']:>5.1f} |"
     )
 
 
@@ -496,11 +519,11 @@ def main() -> None:
     )
     print(
         "| solver                 |      n | wall s / s | slowest | particle-steps/s | max density err |"
-        " mean compr. | substeps | front m | thr | load |"
+        " mean compr. | substeps | front m | thr | load | steal |"
     )
     print(
         "|------------------------|--------|------------|---------|------------------|-----------------|"
-        "-------------|----------|---------|-----|------|"
+        "-------------|----------|---------|-----|------|-------|"
     )
     for n in a.sizes:
         t_end = sim_window(n)
