@@ -388,18 +388,8 @@ def _configs(
                 name = f"{label} {solver.upper()}" + (f" {100 * tol:g} %" if iterative else "")
                 name += f" x{count}" if len(threads) > 1 else ""
                 frame = [str(frame_dt)] if code == "ours" else []
-                yield (
-                    name,
-                    [
-                        code,
-                        solver if code == "ours" else solver.upper(),
-                        str(n),
-                        str(t_end),
-                        str(tol),
-                        *frame,
-                    ],
-                    count,
-                )
+                method = solver if code == "ours" else solver.upper()
+                yield name, [code, method, str(n), str(t_end), str(tol), *frame], count
 
 
 def _size_runs(
