@@ -4,6 +4,7 @@
     python benchmarks/fluid_bench.py --sizes 2000 10000 --threads 1 2   # each code at 1 and 2 threads
     python benchmarks/fluid_bench.py --sizes 10000 --tolerances 0.001 0.0003 --no-pour
     python benchmarks/fluid_bench.py --sizes 10000 --solvers dfsph --threads 1 2 --repeat 3 --no-pour
+    python benchmarks/fluid_bench.py --arch cuda --sizes 100000 --solvers dfsph --no-splash --no-pour  # GPU
 
 Dam break: a 1 m water cube in the corner of a 4 x 3 x 1.5 m box, no surface tension, the same
 fluid in both codes (rest density 1000 kg/m^3, viscosity 0.5 Pa s). Each run is a fresh process
@@ -81,7 +82,7 @@ def worker_ours(solver: str, n: int, t_end: float, tol: float, frame_dt: float =
     from fluid import FluidConfig, FluidWorld, SolverKind, presets
     from fluid.validation import surge_front
 
-    fluid.init_backend("cpu")
+    arch = fluid.init_backend()  # $PANCAKE_FLUID_ARCH, which --arch sets (default cpu)
     import dataclasses
 
     r = radius_for(n)
@@ -131,6 +132,7 @@ def worker_ours(solver: str, n: int, t_end: float, tol: float, frame_dt: float =
         "mean_err": max(means),
         "threads": fluid.backend.num_threads(),
         "pinned": fluid.backend.pinned_cpus(),
+        "arch": arch,
     }
 
 
@@ -250,7 +252,7 @@ def worker_pour(solver: str, radius: float, t_end: float) -> dict:
     from sim.batter import batter_solver_settings
     from sim.config import BatterConfig
 
-    fluid.init_backend("cpu")
+    arch = fluid.init_backend()  # $PANCAKE_FLUID_ARCH, which --arch sets (default cpu)
     cup_r, cup_h, volume = 0.04, 0.10, 100e-6
     cfg = FluidConfig(
         preset=presets.BATTER,
@@ -300,6 +302,7 @@ def worker_pour(solver: str, radius: float, t_end: float) -> dict:
         "threads": fluid.backend.num_threads(),
         "on_griddle": on_griddle,
         "spacing": w.spacing,
+        "arch": arch,
     }
 
 
@@ -350,8 +353,13 @@ def _run(args: list[str], threads: int, preload: str | None = None, timeout: flo
     for line in reversed(p.stdout.splitlines()):
         if line.startswith("{"):
             return {**json.loads(line), "load": os.getloadavg()[0], "steal": _steal_share(ticks)}
-    tail = (p.stderr or p.stdout).strip().splitlines()[-3:]
-    return {"error": f"exit {p.returncode}: {' | '.join(tail)}"}
+    tail = (p.stderr or p.stdout).strip().splitlines()[-3:]  # a traceback's last line is its message
+    return {"error": f"exit {p.returncode}: {' | '.join(reversed(tail))}"}
+
+
+def _threads(res: dict) -> str:
+    """The thread count of a run, or ``gpu`` for ours on CUDA."""
+    return "gpu" if res.get("arch") == "cuda" else str(res["threads"])
 
 
 def _row(name: str, res: dict) -> str:
@@ -362,7 +370,7 @@ def _row(name: str, res: dict) -> str:
     return (
         f"| {name:<22} | {res['n']:>6} | {s_per_s:>10.2f} | {slowest:>7.2f} | {psteps:>12.3g} |"
         f" {100 * res['max_err']:>8.2f} % |"
-        f" {100 * res['mean_err']:>8.3f} % | {res['substeps']:>8} | {res['front']:>7.2f} | {res['threads']:>3} |"
+        f" {100 * res['mean_err']:>8.3f} % | {res['substeps']:>8} | {res['front']:>7.2f} | {_threads(res):>3} |"
         f" {res['load']:>4.1f} | {100 * res['steal']:>5.1f} |"
     )
 
@@ -447,6 +455,12 @@ def _equal_accuracy(results: dict, n: int, t_end: float) -> list[str]:
         else:
             missing = " and ".join(c for c, b in (("ours", o), ("SPlisHSPlasH", t)) if b is None)
             lines.append(f"{head} no run of {missing} within the bar |")
+    if any(v.get("arch") == "cuda" for v in results.values()):
+        for bar in (math.inf, GOAL_MAX_ERROR):
+            o = _fastest(results, "ours", "max_err", bar)
+            within = "at any error" if bar == math.inf else f"within max error {100 * bar:g} %"
+            if o:
+                lines.append(f"| n~{n}, ours on the GPU {within}: {o[0]}, real-time factor {1 / o[1]:.2f} |")
     o, t = _fastest(results, "ours", "max_err", GOAL_MAX_ERROR), _fastest(results, "SPlisH")
     if o and t:
         lines.append(
@@ -480,6 +494,10 @@ def main() -> None:
         "--repeat", type=int, default=1,
         help="rounds of every run; a row gives its fastest (the least disturbed) and the slowest's time",
     )  # fmt: skip
+    ap.add_argument(
+        "--arch", choices=("cpu", "cuda"), default=os.environ.get("PANCAKE_FLUID_ARCH", "cpu"),
+        help="ours' Taichi backend (SPlisHSPlasH runs on the CPU); default $PANCAKE_FLUID_ARCH or cpu",
+    )  # fmt: skip
     ap.add_argument("--no-pour", action="store_true")
     ap.add_argument("--no-splash", action="store_true")
     ap.add_argument("--pour-radius", type=float, default=0.002, help="batter particle radius [m]")
@@ -498,10 +516,12 @@ def main() -> None:
             res = worker_pour(rest[0], float(rest[1]), float(rest[2]))
         print(json.dumps(res))
         return
+    os.environ["PANCAKE_FLUID_ARCH"] = a.arch  # the workers' fluid.init_backend reads it
     preload = _gl_dispatch()
     counts = " and ".join(map(str, a.threads))
     print(f"# dam break, 1 m cube in a {BOX[0]} x {BOX[1]} x {BOX[2]} m box; threads {counts}")
     print(f"# machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start (shared)")
+    print(f"# ours on {a.arch}; SPlisHSPlasH on the CPU")
     print("# threads bound to CPUs: ours' pool pinned (fluid.backend), SPlisHSPlasH's by OMP_PROC_BIND=true")
     print(
         f"# each row: the fastest of {a.repeat} round(s) (slowest: the slowest's wall s / s); the two codes'"
@@ -529,7 +549,7 @@ def main() -> None:
         )
         for name, res in results.items():
             print(_row(name, res))
-            if res.get("threads", 1) > 1 and res.get("pinned") == []:
+            if res.get("arch") == "cpu" and res.get("threads", 1) > 1 and res.get("pinned") == []:
                 print("|   (its thread pool was not pinned: fluid.backend found another thread layout) |")
         if not a.no_splash and preload is None:
             print("| SPlisHSPlasH           | skipped: libGLdispatch.so.0 not found by ldconfig")
