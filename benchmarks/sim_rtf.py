@@ -11,6 +11,7 @@ fluid threads (one by default: a game server runs one session per core).
     python benchmarks/sim_rtf.py --flip --baseline DIR    # also the same flips on an older tree
     python benchmarks/sim_rtf.py --pour --sessions 2      # two pours at once, as two game sessions
     python benchmarks/sim_rtf.py --pour --baseline DIR    # also the same pour on an older tree (before/after)
+    python benchmarks/sim_rtf.py --pour --repeat 1        # one pour (default: three, and their range)
 
 A baseline tree is a copy of the package's sources, e.g. ``git archive <commit> fluid sim | tar -x -C DIR``
 (the flip needs only ``sim``). With a baseline the flips run in two processes per round, the
@@ -27,6 +28,7 @@ import argparse
 import json
 import math
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -150,7 +152,9 @@ def _row(name: str, r: dict) -> str:
     )
 
 
-def pour_rtf(sessions: int, threads: int, baseline: str | None, pin: bool) -> None:
+def pour_rtf(sessions: int, threads: int, baseline: str | None, pin: bool, repeat: int) -> None:
+    """Print the pour's real-time factors: ``repeat`` runs of this tree (and of a baseline tree, in
+    turn), then ``sessions`` pours at once when more than one."""
     print(f"# pour, one process per run; machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}")
     print(
         "| run                        |     n | mm   | sim s | RTF wall | RTF cpu | setup | awake     "
@@ -161,11 +165,23 @@ def pour_rtf(sessions: int, threads: int, baseline: str | None, pin: bool) -> No
         "|--------|-----|------|"
     )
     rows: dict[str, dict] = {}
-    if baseline is not None:
-        rows["before (baseline tree)"] = _collect(_start(threads, baseline, None))
-        print(_row("before (baseline tree)", rows["before (baseline tree)"]), flush=True)
-    rows["after (this tree)"] = _collect(_start(threads, None, None))
-    print(_row("after (this tree)", rows["after (this tree)"]), flush=True)
+    runs: dict[str, list[dict]] = {"before (baseline tree)": [], "after (this tree)": []}
+    for _ in range(repeat):  # interleaved, so a burst of load hits both trees alike
+        for name, tree in (("before (baseline tree)", baseline), ("after (this tree)", None)):
+            if name.startswith("before") and baseline is None:
+                continue
+            r = _collect(_start(threads, tree, None))
+            print(_row(name, r), flush=True)
+            if "error" not in r:
+                runs[name].append(r)
+            rows[name] = max(runs[name], key=lambda r: r["sim"] / r["wall"]) if runs[name] else r
+    if repeat > 1 and runs["after (this tree)"]:
+        rtf = sorted(r["sim"] / r["wall"] for r in runs["after (this tree)"])
+        print(
+            f"this tree, {len(rtf)} runs: real-time factor {rtf[0]:.3f} to {rtf[-1]:.3f} (wall), "
+            f"median {statistics.median(rtf):.3f}"
+            + ("; the ratio below takes each tree's best run" if baseline else "")
+        )
     if sessions > 1:
         procs = [_start(threads, None, k % (os.cpu_count() or 1) if pin else None) for k in range(sessions)]
         for k, p in enumerate(procs):
@@ -188,11 +204,16 @@ def main() -> None:
     ap.add_argument("--sessions", type=int, default=1, help="also run this many pours at once")
     ap.add_argument("--threads", type=int, default=1, help="fluid threads per pour")
     ap.add_argument("--baseline", help="a tree with older fluid/ and sim/ packages to compare against")
-    ap.add_argument("--repeat", type=int, default=3, help="flip runs per tree with --baseline")
+    ap.add_argument(
+        "--repeat", type=int, default=3,
+        help="flip runs per tree with --baseline; pour runs per tree (each printed, then their range)",
+    )  # fmt: skip
     ap.add_argument("--pin", action="store_true", help="pin concurrent sessions to one core each (taskset)")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--flip-worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.repeat < 1:
+        ap.error(f"--repeat: at least 1, got {args.repeat}")
     if args.worker:
         print(json.dumps(pour_worker()))
         return
@@ -203,7 +224,7 @@ def main() -> None:
     if args.flip or both:
         flip_rtf(args.baseline, args.repeat)
     if args.pour or both:
-        pour_rtf(args.sessions, args.threads, args.baseline, args.pin)
+        pour_rtf(args.sessions, args.threads, args.baseline, args.pin, args.repeat)
 
 
 if __name__ == "__main__":
