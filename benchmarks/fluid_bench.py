@@ -570,7 +570,7 @@ def main() -> None:
         print(
             f"pour {solver.upper()}: {res['n']} particles (spacing {1000 * res['spacing']:.1f} mm), "
             f"real-time factor {rtf:.2f}, {res['substeps']} substeps, {res['on_griddle']} on the griddle, "
-            f"threads {res['threads']}"
+            f"threads {_threads(res)}"
         )
 
 

@@ -32,6 +32,7 @@ import statistics
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 
 from sim.config import KitchenConfig, PhaseSelect
 from sim.kitchen import Kitchen
@@ -63,6 +64,29 @@ def _flip_row(name: str, r: dict) -> str:
     )
 
 
+BEFORE, AFTER = "before (baseline tree)", "after (this tree)"
+"""Row names of a baseline tree's runs and this tree's."""
+
+
+def _interleaved(
+    repeat: int,
+    trees: list[tuple[str, str | None]],
+    start: Callable[[str | None], subprocess.Popen],
+    row: Callable[[str, dict], str],
+) -> dict[str, list[dict]]:
+    """``repeat`` rounds of one run per (row name, tree), the trees in turn so that a burst of load
+    on the shared machine hits each alike; prints every run's row and returns each name's finished
+    runs (``start(tree)`` starts one, ``row`` formats it)."""
+    runs: dict[str, list[dict]] = {name: [] for name, _ in trees}
+    for _ in range(repeat):
+        for name, tree in trees:
+            r = _collect(start(tree))
+            print(row(name, r), flush=True)
+            if "error" not in r:
+                runs[name].append(r)
+    return runs
+
+
 def flip_rtf(baseline: str | None, repeat: int) -> None:
     """Print the flips' real-time factors (wall and CPU), with a baseline tree's when given."""
     if baseline is None:
@@ -75,15 +99,10 @@ def flip_rtf(baseline: str | None, repeat: int) -> None:
     print(f"# flip only, one process per run; machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}")
     print("| run                    | sim s | RTF wall | RTF cpu | load |")
     print("|------------------------|-------|----------|---------|------|")
-    runs: dict[str, list[dict]] = {"before": [], "after": []}
-    for _ in range(repeat):  # interleaved, so a burst of load hits both trees alike
-        for name, tree in (("before", baseline), ("after", None)):
-            r = _collect(_start(1, tree, None, "--flip-worker"))
-            print(_flip_row(f"{name} ({'baseline tree' if tree else 'this tree'})", r), flush=True)
-            if "error" not in r:
-                runs[name].append(r)
-    if runs["before"] and runs["after"]:
-        b, a = (max(runs[k], key=lambda r: r["sim"] / r["cpu"]) for k in ("before", "after"))  # best by CPU
+    trees = [(BEFORE, baseline), (AFTER, None)]
+    runs = _interleaved(repeat, trees, lambda tree: _start(1, tree, None, "--flip-worker"), _flip_row)
+    if runs[BEFORE] and runs[AFTER]:
+        b, a = (max(runs[k], key=lambda r: r["sim"] / r["cpu"]) for k in (BEFORE, AFTER))  # best by CPU
         print(
             f"best of {repeat}: before {b['sim'] / b['cpu']:.1f}, after {a['sim'] / a['cpu']:.1f} (cpu); "
             f"ratio after/before x{(a['sim'] / a['cpu']) / (b['sim'] / b['cpu']):.2f} (cpu), "
@@ -164,19 +183,12 @@ def pour_rtf(sessions: int, threads: int, baseline: str | None, pin: bool, repea
         "|----------------------------|-------|------|-------|----------|---------|-------|-----------"
         "|--------|-----|------|"
     )
-    rows: dict[str, dict] = {}
-    runs: dict[str, list[dict]] = {"before (baseline tree)": [], "after (this tree)": []}
-    for _ in range(repeat):  # interleaved, so a burst of load hits both trees alike
-        for name, tree in (("before (baseline tree)", baseline), ("after (this tree)", None)):
-            if name.startswith("before") and baseline is None:
-                continue
-            r = _collect(_start(threads, tree, None))
-            print(_row(name, r), flush=True)
-            if "error" not in r:
-                runs[name].append(r)
-            rows[name] = max(runs[name], key=lambda r: r["sim"] / r["wall"]) if runs[name] else r
-    if repeat > 1 and runs["after (this tree)"]:
-        rtf = sorted(r["sim"] / r["wall"] for r in runs["after (this tree)"])
+    trees = ([(BEFORE, baseline)] if baseline is not None else []) + [(AFTER, None)]
+    runs = _interleaved(repeat, trees, lambda tree: _start(threads, tree, None), _row)
+    # each tree's best run by wall time
+    rows = {name: max(r, key=lambda r: r["sim"] / r["wall"]) for name, r in runs.items() if r}
+    if repeat > 1 and runs[AFTER]:
+        rtf = sorted(r["sim"] / r["wall"] for r in runs[AFTER])
         print(
             f"this tree, {len(rtf)} runs: real-time factor {rtf[0]:.3f} to {rtf[-1]:.3f} (wall), "
             f"median {statistics.median(rtf):.3f}"
@@ -185,12 +197,9 @@ def pour_rtf(sessions: int, threads: int, baseline: str | None, pin: bool, repea
     if sessions > 1:
         procs = [_start(threads, None, k % (os.cpu_count() or 1) if pin else None) for k in range(sessions)]
         for k, p in enumerate(procs):
-            name = f"session {k + 1} of {sessions} at once"
-            rows[name] = _collect(p)
-            print(_row(name, rows[name]), flush=True)
-    ok = {k: v for k, v in rows.items() if "error" not in v}
-    if "before (baseline tree)" in ok and "after (this tree)" in ok:
-        b, a = ok["before (baseline tree)"], ok["after (this tree)"]
+            print(_row(f"session {k + 1} of {sessions} at once", _collect(p)), flush=True)
+    if BEFORE in rows and AFTER in rows:
+        b, a = rows[BEFORE], rows[AFTER]
         print(
             f"ratio after/before: real-time factor x{(a['sim'] / a['wall']) / (b['sim'] / b['wall']):.1f} "
             f"(wall), x{(a['sim'] / a['cpu']) / (b['sim'] / b['cpu']):.1f} (cpu)"
