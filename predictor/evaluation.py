@@ -125,7 +125,12 @@ segment reaches the full vote at some frame: on pour-large the baseline never al
 accuracy, AUC 0.50, ``pancake evaluate`` at 4091f21) and showed nothing. Its detectors'
 probabilities give it a real score."""
 
-THRESHOLD_RELATIONS = {"hmm_detector": "ratio", "no_hmm": "ratio", "prefix_loglik": "offset"}
+THRESHOLD_RELATIONS = {
+    "hmm_detector": "ratio",
+    "no_time_prior": "ratio",
+    "no_hmm": "ratio",
+    "prefix_loglik": "offset",
+}
 """How each method's scores compare across folds (:attr:`MethodResult.threshold_relation`); the
 oracle's probabilities are absolute (its ROC needs no fold's threshold)."""
 
@@ -182,7 +187,8 @@ def cross_validate(
     progress: Callable[[str], None] | None = None,
 ) -> Evaluation:
     """Grouped outer cross-validation of ``OutcomePredictor(**params)`` and (``baselines``) of the
-    no-HMM detectors, the prefix log-likelihood and the oracle on ``player_params``."""
+    same predictor without the time prior, the no-HMM detectors, the prefix log-likelihood and the
+    oracle on ``player_params``."""
     params = dict(params or {})
     if len(segments) == 0:
         raise ValueError("no segments to evaluate")
@@ -193,7 +199,7 @@ def cross_validate(
             f"got {sorted(set(groups.tolist()))}"
         )
     folds = group_folds(groups, n_splits)
-    names = ["hmm_detector"] + (["no_hmm", "prefix_loglik", "oracle"] if baselines else [])
+    names = ["hmm_detector"] + (["no_time_prior", "no_hmm", "prefix_loglik", "oracle"] if baselines else [])
     results = {name: _empty(name, segments, folds) for name in names}
     notes: list[str] = []
     for k, (train, test) in enumerate(folds):
@@ -207,6 +213,10 @@ def cross_validate(
             _record(results["hmm_detector"], i, model.score(seg), model.threshold_)
         if not baselines:
             continue
+        flat = OutcomePredictor(**{**params, "time_prior": False}).fit(train_segs)
+        results["no_time_prior"].thresholds.append(flat.threshold_)
+        for i, seg in zip(test, test_segs, strict=True):
+            _record(results["no_time_prior"], i, flat.score(seg), flat.threshold_)
         plain = OutcomePredictor(**{**params, "use_hmm": False, "vote": NO_HMM_VOTE}).fit(train_segs)
         results["no_hmm"].thresholds.append(plain.threshold_)
         for i, seg in zip(test, test_segs, strict=True):

@@ -16,6 +16,7 @@ from predictor.training import OutcomePredictor
 
 METHOD_TITLES = {
     "hmm_detector": "HMM-aligned detectors, eq. 10 (paper's method)",
+    "no_time_prior": "HMM-aligned detectors without the time prior, eq. 10 with N = 1",
     "no_hmm": "same detectors (soft votes), no HMM weighting or time prior",
     "prefix_loglik": "prefix log-likelihood under the success HMM",
     "oracle": "oracle on the players' hidden parameters (ceiling)",
@@ -157,6 +158,8 @@ def write_report(
         "Lead time: seconds from the alarm to the failure event (positive = before it); earliness: fraction "
         "of the segment elapsed at the alarm. The oracle reads `meta.player_params` and has no lead time; "
         "with a false-alarm budget its threshold follows the detector's rule (inner grouped CV). "
+        "Without the time prior, the HMM states' detectors vote with their accuracy weights at every "
+        "frame: the row shows what eq. 9's time weight adds. "
         "The no-HMM detectors vote with their probabilities: with hard votes, some frame of nearly every "
         "segment gets the full vote and the baseline cannot tell segments apart.",
         "",
@@ -172,16 +175,20 @@ def write_report(
             f"- separability per state: {', '.join(f'{v:.2f}' for v in sep)}; chosen states "
             f"{', '.join(str(s + 1) for s in full_model.states_)} (1-based)",
         ]
+    ranked_by = "ROC AUC" if full_model.selection == "auc" else "balanced accuracy"
     lines += [
         "- detectors (state, kind, grouped-CV accuracy): "
         + "; ".join(
             f"{'-' if s is None else s + 1} {k} {a:.3f}"
             for (s, k, _), a in zip(full_model.detectors_, full_model.acc_, strict=True)
         ),
-        f"- time prior (states, anchor and sigma by inner-CV "
-        f"{'ROC AUC' if full_model.selection == 'auc' else 'balanced accuracy'}): "
-        f"anchor `{full_model.anchor_}`, sigma {full_model.sigma_:.1f} frames, threshold "
-        f"{full_model.threshold_:.3g} (inner-CV balanced accuracy {_pct(full_model.cv_balanced_accuracy_)}"
+        (
+            f"- time prior (states, anchor and sigma by inner-CV {ranked_by}): "
+            f"anchor `{full_model.anchor_}`, sigma {full_model.sigma_:.1f} frames, threshold "
+            if full_model.weighs_time()
+            else f"- no time prior (states by inner-CV {ranked_by}): threshold "
+        )
+        + f"{full_model.threshold_:.3g} (inner-CV balanced accuracy {_pct(full_model.cv_balanced_accuracy_)}"
         + (
             ""
             if full_model.false_alarm_budget is None

@@ -148,6 +148,11 @@ class OutcomePredictor(BaseEstimator):
         accuracy). Choosing the structure under the bound would favour models that merely score the
         successes low, not those that rank failures above them.
     vote : ``"hard"`` (0/1, the paper's) or ``"soft"`` (failure probability) per detector.
+    time_prior : eq. 9's Gaussian time weight around each state's expected time (the paper's). False
+        replaces it by 1, the limit of a wide sigma: the chosen states' detectors then vote with their
+        accuracy weights at every frame, while the HMM still aligns the training segments and weights
+        each state's training frames by gamma. The evaluation's ``no_time_prior`` row measures what
+        the prior adds (:func:`predictor.evaluation.cross_validate`).
     anchors, sigma_factors : the grid for the time prior (sigma = factor x mean state duration).
     cv_splits : grouped folds for every inner choice. frame_stride : keep every n-th training frame.
     tree_min_leaf_fraction, forest_n_estimators, forest_max_depth : detector sizes.
@@ -189,6 +194,7 @@ class OutcomePredictor(BaseEstimator):
         false_alarm_budget: float | None = None,
         selection: str = "balanced_accuracy",
         elapsed_time: bool = False,
+        time_prior: bool = True,
     ) -> None:
         self.n_states = n_states
         self.n_iter = n_iter
@@ -213,6 +219,7 @@ class OutcomePredictor(BaseEstimator):
         self.false_alarm_budget = false_alarm_budget
         self.selection = selection
         self.elapsed_time = elapsed_time
+        self.time_prior = time_prior
 
     # --- validation -------------------------------------------------------------------------------
 
@@ -371,7 +378,7 @@ class OutcomePredictor(BaseEstimator):
         The first best wins: smaller state sets and the grid's earlier entries on ties. A
         ``false_alarm_budget`` bounds only the chosen configuration's threshold (see the class)."""
         grid = []
-        if self.hmm_ is None:
+        if not self.weighs_time():
             priors = [(None, 1.0)]
         else:
             base = float(np.mean(self.hmm_.expected_durations_[:-1]))
@@ -384,7 +391,7 @@ class OutcomePredictor(BaseEstimator):
                 mu = self._anchor_times(anchor, [unit_states[j] for j in cols])
                 maxima = np.array(
                     [
-                        eq10_scores(v[:, cols], acc[cols], mu, sigma, self.hmm_ is not None).max()
+                        eq10_scores(v[:, cols], acc[cols], mu, sigma, self.weighs_time()).max()
                         for v in oof_votes
                     ]
                 )
@@ -411,6 +418,10 @@ class OutcomePredictor(BaseEstimator):
             )
         return cols
 
+    def weighs_time(self) -> bool:
+        """Whether eq. 10 weighs the votes by the time prior: only with the HMM and ``time_prior``."""
+        return self.hmm_ is not None and bool(self.time_prior)
+
     def _anchor_times(self, anchor: str | None, states: Sequence[int | None]) -> np.ndarray:
         if self.hmm_ is None or anchor is None:
             return np.zeros(len(states))
@@ -430,7 +441,7 @@ class OutcomePredictor(BaseEstimator):
     def score(self, segment: SegmentRecord) -> np.ndarray:
         """Eq. 10's scores ``(n,)`` of a whole segment, computed offline (equal to the online detector's)."""
         votes = self.frame_votes(self.features(segment))
-        return eq10_scores(votes, self.acc_, self.mu_, self.sigma_, self.hmm_ is not None)
+        return eq10_scores(votes, self.acc_, self.mu_, self.sigma_, self.weighs_time())
 
     def to_spec(self, card: dict | None = None) -> DetectorSpec:
         """The servable detector: fast evaluators of the fitted detectors and the eq. 10 parameters."""
@@ -450,7 +461,7 @@ class OutcomePredictor(BaseEstimator):
             sigma=float(self.sigma_),
             threshold=float(self.threshold_),
             vote=self.vote,
-            time_prior=self.hmm_ is not None,
+            time_prior=self.weighs_time(),
             elapsed_time=bool(self.elapsed_time),
             card=dict(card or {}),
         )

@@ -113,7 +113,7 @@ def test_the_oracle_holds_to_a_false_alarm_budget_as_the_detector_does():
 
 def test_cross_validation_and_report(flip_segments, tmp_path):
     ev = cross_validate(flip_segments, FAST, n_splits=3)
-    assert set(ev.methods) == {"hmm_detector", "no_hmm", "prefix_loglik", "oracle"}
+    assert set(ev.methods) == {"hmm_detector", "no_time_prior", "no_hmm", "prefix_loglik", "oracle"}
     all_m = ev.metrics()
     for name, m in all_m.items():
         assert np.sum(m["confusion"]) == len(flip_segments), name
@@ -126,9 +126,18 @@ def test_cross_validation_and_report(flip_segments, tmp_path):
     assert all_m["oracle"]["accuracy"] > 0.9
     # the no-HMM baseline's scores tell segments apart (hard votes gave every segment the full vote)
     assert len(np.unique(ev.methods["no_hmm"].episode_score)) > len(flip_segments) // 2
+    # without the time prior: the same folds, a different weighting of the votes
+    flat = ev.methods["no_time_prior"]
+    np.testing.assert_array_equal(flat.fold, main.fold)
+    assert not np.array_equal(flat.episode_score, main.episode_score)
     full = OutcomePredictor(**FAST).fit(flip_segments)
     path = write_report(ev, flip_segments, full, tmp_path / "report", "synthetic")
     text = path.read_text()
+    assert "| HMM-aligned detectors without the time prior, eq. 10 with N = 1 |" in text
+    assert "- time prior (states, anchor and sigma by inner-CV balanced accuracy): anchor `end`" in text
+    flat_full = OutcomePredictor(**FAST, time_prior=False).fit(flip_segments)
+    flat_text = write_report(ev, flip_segments, flat_full, tmp_path / "flat", "synthetic").read_text()
+    assert "- no time prior (states by inner-CV balanced accuracy): threshold" in flat_text
     assert "| success |" in text and "| 20 | 6 |" in text and "71.1 %" in text
     assert "## By failure kind" in text
     for name in ("confusion.png", "roc.png", "lead_time.png", "fig4_states.png", "fig5_trajectory.png"):

@@ -124,6 +124,27 @@ def test_no_hmm_baseline_has_no_time_prior(flip_segments):
     np.testing.assert_allclose(spec.score_segment(seg.pos, seg.euler), model.score(seg), rtol=1e-12)
 
 
+def test_without_the_time_prior_the_state_detectors_vote_by_accuracy_alone(fitted, flip_segments, tmp_path):
+    """``time_prior=False``: eq. 10 with the normal density replaced by 1, on detectors of HMM states
+    (trained on gamma-weighted frames), served online as offline after a save and load."""
+    flat = OutcomePredictor(**SMALL_PARAMS, time_prior=False).fit(flip_segments)
+    assert flat.hmm_ is not None and None not in flat.states_
+    assert flat.anchor_ is None and not flat.weighs_time()
+    assert {(g["anchor"], g["sigma"]) for g in flat.cv_grid_} == {(None, 1.0)}
+    # the alignment, and with it the candidate states, is the one the time prior's predictor has
+    np.testing.assert_array_equal(flat.separability_.scores, fitted.separability_.scores)
+    path = save_model(flat, tmp_path / "flat.npz", model_card(flat, dataset="synthetic"))
+    spec = load_detector(path)
+    assert not spec.time_prior
+    for seg in flip_segments[:: max(1, len(flip_segments) // 6)]:
+        votes = np.column_stack([est.predict(flat.features(seg)) for _, _, est in flat.detectors_])
+        offline = votes @ flat.acc_ / flat.acc_.sum()
+        np.testing.assert_allclose(flat.score(seg), offline, rtol=1e-12)
+        np.testing.assert_allclose(spec.score_segment(seg.pos, seg.euler), offline, rtol=1e-9, atol=1e-15)
+    predicted = np.array([first_trigger(flat.score(s), flat.threshold_) is not None for s in flip_segments])
+    assert (predicted == np.array([s.failed for s in flip_segments])).mean() > 0.85
+
+
 def test_best_threshold_maximises_balanced_accuracy():
     th, bal = best_threshold(np.array([0.1, 0.2, 0.9, 0.8, 0.15]), np.array([0, 0, 1, 1, 0], bool))
     assert 0.2 < th < 0.8 and bal == 1.0
