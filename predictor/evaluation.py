@@ -157,12 +157,17 @@ def _empty(name: str, segments: Sequence[SegmentRecord], folds) -> MethodResult:
     )
 
 
-def _record(result: MethodResult, i: int, scores: np.ndarray, threshold: float) -> None:
-    trigger = first_trigger(scores, threshold)
-    result.scores[i] = scores
-    result.episode_score[i] = scores.max()
-    result.trigger_frame[i] = -1 if trigger is None else trigger
-    result.y_pred[i] = trigger is not None
+def _record_fold(result: MethodResult, model, test: np.ndarray, test_segs: Sequence[SegmentRecord]) -> None:
+    """Run a method fitted on one outer fold's training part (anything with ``score(segment)`` and
+    ``threshold_``) over the fold's held-out segments ``test_segs`` (indices ``test``)."""
+    result.thresholds.append(model.threshold_)
+    for i, seg in zip(test, test_segs, strict=True):
+        scores = model.score(seg)
+        trigger = first_trigger(scores, model.threshold_)
+        result.scores[i] = scores
+        result.episode_score[i] = scores.max()
+        result.trigger_frame[i] = -1 if trigger is None else trigger
+        result.y_pred[i] = trigger is not None
 
 
 @dataclass
@@ -207,20 +212,13 @@ def cross_validate(
         test_segs = [segments[i] for i in test]
         if progress:
             progress(f"fold {k + 1}/{len(folds)}: {len(train_segs)} training, {len(test_segs)} test segments")
-        model = OutcomePredictor(**params).fit(train_segs)
-        results["hmm_detector"].thresholds.append(model.threshold_)
-        for i, seg in zip(test, test_segs, strict=True):
-            _record(results["hmm_detector"], i, model.score(seg), model.threshold_)
+        _record_fold(results["hmm_detector"], OutcomePredictor(**params).fit(train_segs), test, test_segs)
         if not baselines:
             continue
         flat = OutcomePredictor(**{**params, "time_prior": False}).fit(train_segs)
-        results["no_time_prior"].thresholds.append(flat.threshold_)
-        for i, seg in zip(test, test_segs, strict=True):
-            _record(results["no_time_prior"], i, flat.score(seg), flat.threshold_)
+        _record_fold(results["no_time_prior"], flat, test, test_segs)
         plain = OutcomePredictor(**{**params, "use_hmm": False, "vote": NO_HMM_VOTE}).fit(train_segs)
-        results["no_hmm"].thresholds.append(plain.threshold_)
-        for i, seg in zip(test, test_segs, strict=True):
-            _record(results["no_hmm"], i, plain.score(seg), plain.threshold_)
+        _record_fold(results["no_hmm"], plain, test, test_segs)
         hmm_keys = (
             "n_states",
             "n_iter",
@@ -233,9 +231,7 @@ def cross_validate(
         prefix = PrefixLikelihoodBaseline(**{key: params[key] for key in hmm_keys if key in params}).fit(
             train_segs
         )
-        results["prefix_loglik"].thresholds.append(prefix.threshold_)
-        for i, seg in zip(test, test_segs, strict=True):
-            _record(results["prefix_loglik"], i, prefix.score(seg), prefix.threshold_)
+        _record_fold(results["prefix_loglik"], prefix, test, test_segs)
         if "oracle" in results:
             try:
                 oracle = OracleBaseline(
