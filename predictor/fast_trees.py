@@ -7,9 +7,11 @@ compute the probability of the failure class (label 1) for one frame in microsec
 * :class:`FastTree` / :class:`FastForest` walk ``tree_.children_left``, ``children_right``,
   ``feature`` and ``threshold``; a leaf's probability is its ``tree_.value`` (sklearn stores class fractions), a forest's
   the mean of its trees' (as sklearn does). sklearn compares ``float32(x) <= threshold``: inputs are
-  rounded to float32 first (``float32 = True``), so decisions equal sklearn's exactly.
+  rounded to float32 first, so decisions equal sklearn's exactly.
 * :class:`FastGaussianNB` evaluates the Gaussian naive Bayes joint log-likelihood from ``theta_``,
-  ``var_`` and ``class_prior_`` in float64 (``float32 = False``).
+  ``var_`` and ``class_prior_`` in float64. One frame goes through :class:`GaussianNBGroup`, which
+  evaluates several naive Bayes detectors in one vectorised step: each alone would be a Python loop
+  over the features, several microseconds a detector.
 
 Each evaluator round-trips through :meth:`to_arrays` / ``from_arrays`` (plain numpy arrays, for
 :mod:`predictor.persistence`) and has a vectorised ``proba(X)`` for whole segments.
@@ -17,7 +19,7 @@ Each evaluator round-trips through :meth:`to_arrays` / ``from_arrays`` (plain nu
 
 from __future__ import annotations
 
-import math
+from collections.abc import Sequence
 
 import numpy as np
 from sklearn.ensemble import RandomForestClassifier
@@ -38,8 +40,6 @@ class FastForest:
     ``right``, ``feature`` (int64), ``threshold`` (float64), ``p_fail`` (float64, the node's failure
     fraction), and ``roots`` (int64, one per tree).
     """
-
-    float32 = True
 
     def __init__(
         self,
@@ -152,8 +152,6 @@ FastTree = FastForest
 class FastGaussianNB:
     """Gaussian naive Bayes from ``theta`` (2, n_features), ``var`` (2, n_features), ``class_prior`` (2,)."""
 
-    float32 = False
-
     def __init__(self, theta: np.ndarray, var: np.ndarray, class_prior: np.ndarray) -> None:
         self.theta = np.asarray(theta, dtype=np.float64)
         self.var = np.asarray(var, dtype=np.float64)
@@ -167,33 +165,28 @@ class FastGaussianNB:
         if self.class_prior.shape != (2,) or not (self.class_prior > 0).all():
             raise ValueError(f"class_prior: expected 2 positive priors, got {self.class_prior.tolist()}")
         const = np.log(self.class_prior) - 0.5 * np.log(2.0 * np.pi * self.var).sum(axis=1)
-        self._const_diff = float(const[1] - const[0])
-        self._t0, self._t1 = self.theta[0].tolist(), self.theta[1].tolist()
-        self._h0, self._h1 = (0.5 / self.var[0]).tolist(), (0.5 / self.var[1]).tolist()
+        # the log-odds' terms that do not depend on x: log prior and normalisation, failure minus success
+        self.const_diff = float(const[1] - const[0])
+        # 1 / (2 var), the Gaussian exponent's factor, per class and feature
+        self.half_precision = 0.5 / self.var
 
     @classmethod
     def from_sklearn(cls, model: GaussianNB) -> FastGaussianNB:
         _check_binary(model, "GaussianNB")
         return cls(model.theta_, model.var_, model.class_prior_)
 
-    def proba_one(self, x: list[float]) -> float:
-        """Failure probability of one frame ``x`` (a list of float64 features)."""
-        d = self._const_diff
-        for xi, a, b, ha, hb in zip(x, self._t0, self._t1, self._h0, self._h1, strict=False):
-            da, db = xi - a, xi - b
-            d += da * da * ha - db * db * hb
-        if d >= 0:
-            return 1.0 / (1.0 + math.exp(-d))
-        e = math.exp(d)
-        return e / (1.0 + e)
+    def log_odds(self, X: np.ndarray) -> np.ndarray:
+        """``log P(fail | x) - log P(ok | x)`` ``(n,)`` of frames ``X`` (n, n_features), vectorised.
+
+        Positive where sklearn's joint log-likelihoods make ``predict`` say failure (a tie, 0, is success).
+        """
+        X = np.asarray(X, dtype=np.float64)
+        jll = -((X[:, None, :] - self.theta[None]) ** 2 * self.half_precision[None]).sum(axis=2)
+        return self.const_diff + jll[:, 1] - jll[:, 0]
 
     def proba(self, X: np.ndarray) -> np.ndarray:
         """Failure probabilities ``(n,)`` of frames ``X`` (n, n_features), vectorised."""
-        X = np.asarray(X, dtype=np.float64)
-        h = 0.5 / self.var
-        jll = -((X[:, None, :] - self.theta[None]) ** 2 * h[None]).sum(axis=2)
-        d = self._const_diff + jll[:, 1] - jll[:, 0]
-        return 0.5 * (1.0 + np.tanh(0.5 * d))
+        return _logistic(self.log_odds(X))
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         return {"theta": self.theta, "var": self.var, "class_prior": self.class_prior}
@@ -201,6 +194,60 @@ class FastGaussianNB:
     @classmethod
     def from_arrays(cls, arrays: dict[str, np.ndarray]) -> FastGaussianNB:
         return cls(arrays["theta"], arrays["var"], arrays["class_prior"])
+
+
+class GaussianNBGroup:
+    """Several :class:`FastGaussianNB` detectors over the same features, evaluated on one frame at once.
+
+    The k members' class means are stacked into ``theta`` (2k, n_features): every member's success
+    mean, then every member's failure mean. The log-odds' x-dependent part is a signed, weighted
+    sum of the squared distances to those 2k means, which one matrix product gives for all members:
+    ``block_weights`` (k, 2k * n_features) holds member i's ``1 / (2 var)`` of success (+) and of
+    failure (-) in the blocks of its two means, zeros elsewhere. Every member must take the same
+    number of features.
+    """
+
+    def __init__(self, members: Sequence[FastGaussianNB]) -> None:
+        if not members:
+            raise ValueError("a naive Bayes group needs at least one member")
+        widths = {m.theta.shape[1] for m in members}
+        if len(widths) != 1:
+            raise ValueError(f"the members take different numbers of features: {sorted(widths)}")
+        k, (width,) = len(members), widths
+        self.theta = np.concatenate([[m.theta[0] for m in members], [m.theta[1] for m in members]])
+        self.block_weights = np.zeros((k, 2 * k, width))
+        for i, m in enumerate(members):
+            self.block_weights[i, i] = m.half_precision[0]
+            self.block_weights[i, k + i] = -m.half_precision[1]
+        self.block_weights = self.block_weights.reshape(k, 2 * k * width)
+        self._const_diff = np.array([m.const_diff for m in members])
+        self._neg_const_diff = -self._const_diff
+
+    def _weighted_distances(self, x: np.ndarray) -> np.ndarray:
+        """The log-odds' x-dependent part ``(k,)`` on one frame ``x`` (n_features,) float64."""
+        d = x - self.theta
+        return self.block_weights @ (d * d).ravel()
+
+    def log_odds_one(self, x: np.ndarray) -> np.ndarray:
+        """The members' log-odds of failure ``(k,)`` on one frame ``x`` (n_features,) float64."""
+        return self._const_diff + self._weighted_distances(x)
+
+    def votes_one(self, x: np.ndarray) -> list[bool]:
+        """The members' hard votes on one frame ``x``: True where the log-odds are positive.
+
+        That is sklearn's ``predict`` (ties go to success). The constant is compared instead of
+        added: one array operation fewer, on the served path.
+        """
+        return (self._weighted_distances(x) > self._neg_const_diff).tolist()
+
+    def proba_one(self, x: np.ndarray) -> list[float]:
+        """The members' failure probabilities ``(k,)`` on one frame ``x`` (n_features,) float64."""
+        return _logistic(self.log_odds_one(x)).tolist()
+
+
+def _logistic(d: np.ndarray) -> np.ndarray:
+    """``1 / (1 + exp(-d))`` without overflow, through tanh."""
+    return 0.5 * (1.0 + np.tanh(0.5 * d))
 
 
 def fast_evaluator(model) -> FastForest | FastGaussianNB:

@@ -21,12 +21,12 @@ derivatives computed on the fly by :class:`predictor.features.CausalFeatureFilte
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from predictor.fast_trees import FastForest, FastGaussianNB
+from predictor.fast_trees import FastForest, FastGaussianNB, GaussianNBGroup
 from predictor.features import N_FEATURES, CausalFeatureFilter
 
 VOTES = ("hard", "soft")
@@ -142,10 +142,20 @@ class OnlineDetector:
         self._filter = CausalFeatureFilter(spec.rate_hz, spec.window, spec.polyorder)
         self._mean = np.asarray(spec.mean, dtype=np.float64)
         self._scale = np.asarray(spec.scale, dtype=np.float64)
-        self._evals = [(ev.proba_one, ev.float32) for ev in spec.evaluators]
+        self._hard = spec.vote == "hard"
+        # Trees and forests are walked one by one on the float32-rounded row; the naive Bayes
+        # detectors are evaluated together (GaussianNBGroup) and looked up by their place in it.
+        naive_bayes: list[FastGaussianNB] = []
+        self._plan: list[tuple[Callable[[list[float]], float] | None, int]] = []
+        for ev in spec.evaluators:
+            if isinstance(ev, FastGaussianNB):
+                self._plan.append((None, len(naive_bayes)))
+                naive_bayes.append(ev)
+            else:
+                self._plan.append((ev.proba_one, -1))
+        self._nb_group = GaussianNBGroup(naive_bayes) if naive_bayes else None
         # the feature row with the elapsed time appended, reused frame after frame
         self._row = np.empty(N_FEATURES + 1) if spec.elapsed_time else None
-        self._hard = spec.vote == "hard"
         acc = np.asarray(spec.acc, dtype=np.float64)
         self._norm = (acc / acc.sum()).tolist()
         self._mu = np.asarray(spec.mu, dtype=np.float64).tolist()
@@ -175,6 +185,17 @@ class OnlineDetector:
             for n, m in zip(self._norm, self._mu, strict=True)
         ]
 
+    def _naive_bayes_votes(self, z: np.ndarray) -> list[bool] | list[float]:
+        """The naive Bayes detectors' votes on the standardised frame ``z``, in group order.
+
+        A hard vote is 1 where the log-odds are positive (sklearn's ``predict``: ties go to success).
+        """
+        if self._nb_group is None:
+            return []
+        if self._hard:
+            return self._nb_group.votes_one(z)
+        return self._nb_group.proba_one(z)
+
     def push(self, pos: Sequence[float], euler: Sequence[float]) -> float:
         """Feed one frame (hand position (3,) m, Euler angles (3,) rad); returns its score."""
         row = self._filter.push(pos, euler)
@@ -183,14 +204,15 @@ class OnlineDetector:
             self._row[N_FEATURES] = self.t / self.spec.rate_hz
             row = self._row
         z = (row - self._mean) / self._scale
-        x64 = z.tolist()
         x32 = z.astype(np.float32).tolist()
+        nb = self._naive_bayes_votes(z)
         self.t += 1
         score = 0.0
-        for w, (proba, f32) in zip(self._weights(self.t), self._evals, strict=True):
+        for w, (proba, j) in zip(self._weights(self.t), self._plan, strict=True):
             if w == 0.0:
                 continue
-            p = proba(x32 if f32 else x64)
+            # a naive Bayes entry is its probability, or with hard votes already its vote (bool)
+            p = nb[j] if proba is None else proba(x32)
             if self._hard:
                 if p > 0.5:
                     score += w

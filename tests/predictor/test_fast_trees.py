@@ -8,7 +8,7 @@ from sklearn.ensemble import RandomForestClassifier
 from sklearn.naive_bayes import GaussianNB
 from sklearn.tree import DecisionTreeClassifier
 
-from predictor.fast_trees import FastForest, FastGaussianNB, fast_evaluator
+from predictor.fast_trees import FastForest, FastGaussianNB, GaussianNBGroup, fast_evaluator
 
 SEED = 8
 
@@ -38,17 +38,44 @@ def test_fast_evaluators_equal_sklearn(model, data):
     model.fit(X, y, sample_weight=w)
     fast = fast_evaluator(model)
     expected = model.predict_proba(X_test)[:, 1]
-    rows = X_test.astype(np.float32).tolist() if fast.float32 else X_test.tolist()
-    one = np.array([fast.proba_one(r) for r in rows])
+    predicted = model.predict(X_test)
+    again = type(fast).from_arrays(fast.to_arrays())
     if isinstance(model, GaussianNB):
+        group = GaussianNBGroup([fast])
+        one = np.array([group.proba_one(row)[0] for row in X_test])
+        votes = np.array([group.votes_one(row)[0] for row in X_test])
         np.testing.assert_allclose(one, expected, rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(fast.proba(X_test), expected, rtol=1e-10, atol=1e-12)
+        np.testing.assert_array_equal(fast.log_odds(X_test) > 0, predicted.astype(bool))
+        np.testing.assert_array_equal(again.proba(X_test), fast.proba(X_test))
     else:
+        rows = X_test.astype(np.float32).tolist()  # as the online detector hands them over
+        one = np.array([fast.proba_one(r) for r in rows])
+        votes = one > 0.5
         np.testing.assert_array_equal(one, expected)
         np.testing.assert_array_equal(fast.proba(X_test), expected)
-    np.testing.assert_array_equal((one > 0.5).astype(int), model.predict(X_test))
-    again = type(fast).from_arrays(fast.to_arrays())
-    np.testing.assert_array_equal([again.proba_one(r) for r in rows[:20]], one[:20])
+        np.testing.assert_array_equal([again.proba_one(r) for r in rows[:20]], one[:20])
+    np.testing.assert_array_equal(votes.astype(int), predicted)
+
+
+def test_a_naive_bayes_group_equals_its_members(data):
+    X, y, w, X_test = data
+    members = [
+        GaussianNB().fit(X, y, sample_weight=w),
+        GaussianNB().fit(X, 1 - y),
+        GaussianNB(var_smoothing=1e-3).fit(X[:200], (X[:200, 5] > 0.3).astype(int)),
+    ]
+    group = GaussianNBGroup([FastGaussianNB.from_sklearn(m) for m in members])
+    expected = np.column_stack([m.predict_proba(X_test)[:, 1] for m in members])
+    predicted = np.column_stack([m.predict(X_test) for m in members]).astype(bool)
+    np.testing.assert_allclose([group.proba_one(row) for row in X_test], expected, rtol=1e-10, atol=1e-12)
+    np.testing.assert_array_equal([group.votes_one(row) for row in X_test], predicted)
+    np.testing.assert_array_equal([group.log_odds_one(row) > 0 for row in X_test], predicted)
+    with pytest.raises(ValueError, match="at least one"):
+        GaussianNBGroup([])
+    narrow = FastGaussianNB.from_sklearn(GaussianNB().fit(X[:, :3], y))
+    with pytest.raises(ValueError, match="different numbers of features"):
+        GaussianNBGroup([FastGaussianNB.from_sklearn(members[0]), narrow])
 
 
 def test_rejects_non_binary_and_malformed_arrays(data):
