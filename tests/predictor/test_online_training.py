@@ -39,6 +39,44 @@ def test_online_score_equals_offline_eq10(fitted, flip_segments):
         assert detector.max_score == pytest.approx(offline.max(), rel=1e-9)
 
 
+def test_soft_votes_online_equal_offline_failure_probabilities(flip_segments):
+    """``vote="soft"``: c_i(t) is each detector's failure probability, sklearn's ``predict_proba``.
+    Online, the forests' walked trees and the naive Bayes group give the same scores. The spec
+    serves two models' detectors (one trained on whole failed segments, so its naive Bayes differs)
+    so that the group holds several different members."""
+    soft = OutcomePredictor(**SMALL_PARAMS, vote="soft").fit(flip_segments)
+    whole = OutcomePredictor(**SMALL_PARAMS, vote="soft", learn_until_failure=False).fit(flip_segments)
+    np.testing.assert_array_equal(soft.scaler_.mean_, whole.scaler_.mean_)  # the same features
+    first, second = soft.to_spec(), whole.to_spec()
+    acc = np.concatenate([soft.acc_, whole.acc_])
+    mu = np.concatenate([soft.mu_, whole.mu_ + 20.0])
+    spec = dataclasses.replace(
+        first,
+        evaluators=[*first.evaluators, *second.evaluators],
+        kinds=[*first.kinds, *second.kinds],
+        states=[*first.states, *second.states],
+        acc=acc,
+        mu=mu,
+    )
+    estimators = [est for _, _, est in soft.detectors_ + whole.detectors_]
+    bayes = [est for est in estimators if type(est).__name__ == "GaussianNB"]
+    assert len(bayes) >= 2 and not np.allclose(bayes[0].theta_, bayes[1].theta_)
+    for seg in flip_segments[:: max(1, len(flip_segments) // 6)]:
+        X = soft.features(seg)
+        t = np.arange(1, X.shape[0] + 1)
+        offline = (
+            sum(
+                a * est.predict_proba(X)[:, 1] * norm.pdf(t, loc=m, scale=soft.sigma_)
+                for est, a, m in zip(estimators, acc, mu, strict=True)
+            )
+            / acc.sum()
+        )
+        np.testing.assert_allclose(spec.score_segment(seg.pos, seg.euler), offline, rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(
+            first.score_segment(seg.pos, seg.euler), soft.score(seg), rtol=1e-9, atol=1e-15
+        )
+
+
 def test_states_and_detectors_are_where_the_failures_deviate(fitted, flip_segments):
     n = fitted.n_states
     assert n - 1 not in fitted.states_, "the absorbing last state carries no detector"
