@@ -15,6 +15,9 @@ Three kinds (:data:`DETECTOR_KINDS`):
 * ``"nb"``: Gaussian naive Bayes;
 * ``"forest"``: a small random forest of entropy trees (small so that it is cheap to serve).
 
+One more kind, ``"j48"`` (:data:`COMPARISON_KINDS`), is Weka's own J48 (:mod:`predictor.weka_j48`,
+the paper's toolkit) for the evaluation's comparison row; it is not served online.
+
 Accuracies are weighted (with the balanced weights above, i.e. a weighted balanced accuracy) and
 measured by grouped cross-validation: whole groups (player styles) are held out, never frames.
 """
@@ -32,6 +35,9 @@ from sklearn.naive_bayes import GaussianNB
 from sklearn.tree import DecisionTreeClassifier
 
 DETECTOR_KINDS = ("tree", "nb", "forest")
+"""The detector kinds a served model may hold (and the predictor's default)."""
+COMPARISON_KINDS = ("j48",)
+"""Kinds the evaluation may train but the online detector cannot serve (Weka's J48 runs in a JVM)."""
 
 
 @dataclass(frozen=True)
@@ -118,7 +124,7 @@ def state_training_set(
 
 
 def make_detector(kind: str, params: DetectorParams, ccp_alpha: float = 0.0) -> ClassifierMixin:
-    """An unfitted detector of ``kind`` (one of :data:`DETECTOR_KINDS`)."""
+    """An unfitted detector of ``kind`` (one of :data:`DETECTOR_KINDS` or :data:`COMPARISON_KINDS`)."""
     if kind == "tree":
         return DecisionTreeClassifier(
             criterion="entropy",
@@ -137,7 +143,11 @@ def make_detector(kind: str, params: DetectorParams, ccp_alpha: float = 0.0) -> 
             random_state=params.random_state,
             n_jobs=1,
         )
-    raise ValueError(f"kind: must be one of {DETECTOR_KINDS}, got {kind!r}")
+    if kind == "j48":
+        from predictor.weka_j48 import WekaJ48  # the JVM is needed only by this comparison
+
+        return WekaJ48()
+    raise ValueError(f"kind: must be one of {DETECTOR_KINDS + COMPARISON_KINDS}, got {kind!r}")
 
 
 def group_folds(groups: np.ndarray, n_splits: int) -> list[tuple[np.ndarray, np.ndarray]]:

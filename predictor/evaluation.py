@@ -26,7 +26,7 @@ import numpy as np
 from sklearn.metrics import roc_auc_score
 
 from predictor.baselines import OracleBaseline, PrefixLikelihoodBaseline
-from predictor.detectors import group_folds
+from predictor.detectors import DETECTOR_KINDS, group_folds
 from predictor.online import first_trigger
 from predictor.segmentation import SegmentRecord
 from predictor.training import OutcomePredictor
@@ -127,12 +127,21 @@ probabilities give it a real score."""
 
 THRESHOLD_RELATIONS = {
     "hmm_detector": "ratio",
+    "weka_j48": "ratio",
     "no_time_prior": "ratio",
     "no_hmm": "ratio",
     "prefix_loglik": "offset",
 }
 """How each method's scores compare across folds (:attr:`MethodResult.threshold_relation`); the
 oracle's probabilities are absolute (its ROC needs no fold's threshold)."""
+
+
+def with_weka_j48(detector_kinds: Sequence[str]) -> tuple[str, ...]:
+    """The detector kinds of the ``weka_j48`` row: the main method's with Weka's J48 for its tree."""
+    kinds = tuple(detector_kinds)
+    if "tree" not in kinds:
+        raise ValueError(f"the Weka J48 row replaces the tree detector, and detector_kinds {kinds} has none")
+    return tuple("j48" if kind == "tree" else kind for kind in kinds)
 
 
 def _empty(name: str, segments: Sequence[SegmentRecord], folds) -> MethodResult:
@@ -190,11 +199,18 @@ def cross_validate(
     n_splits: int = 5,
     baselines: bool = True,
     progress: Callable[[str], None] | None = None,
+    weka_j48: bool = False,
 ) -> Evaluation:
     """Grouped outer cross-validation of ``OutcomePredictor(**params)`` and (``baselines``) of the
     same predictor without the time prior, the no-HMM detectors, the prefix log-likelihood and the
-    oracle on ``player_params``."""
+    oracle on ``player_params``; ``weka_j48`` adds the same predictor with Weka's J48 as its tree
+    (:func:`with_weka_j48`, the paper's toolkit; needs the ``weka`` extra)."""
     params = dict(params or {})
+    j48_params = (
+        {**params, "detector_kinds": with_weka_j48(params.get("detector_kinds", DETECTOR_KINDS))}
+        if weka_j48
+        else None
+    )
     if len(segments) == 0:
         raise ValueError("no segments to evaluate")
     groups = np.array([s.group for s in segments], dtype=object)
@@ -204,7 +220,8 @@ def cross_validate(
             f"got {sorted(set(groups.tolist()))}"
         )
     folds = group_folds(groups, n_splits)
-    names = ["hmm_detector"] + (["no_time_prior", "no_hmm", "prefix_loglik", "oracle"] if baselines else [])
+    names = ["hmm_detector"] + (["weka_j48"] if weka_j48 else [])
+    names += ["no_time_prior", "no_hmm", "prefix_loglik", "oracle"] if baselines else []
     results = {name: _empty(name, segments, folds) for name in names}
     notes: list[str] = []
     for k, (train, test) in enumerate(folds):
@@ -213,6 +230,8 @@ def cross_validate(
         if progress:
             progress(f"fold {k + 1}/{len(folds)}: {len(train_segs)} training, {len(test_segs)} test segments")
         _record_fold(results["hmm_detector"], OutcomePredictor(**params).fit(train_segs), test, test_segs)
+        if j48_params is not None:
+            _record_fold(results["weka_j48"], OutcomePredictor(**j48_params).fit(train_segs), test, test_segs)
         if not baselines:
             continue
         flat = OutcomePredictor(**{**params, "time_prior": False}).fit(train_segs)

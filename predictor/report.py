@@ -16,6 +16,7 @@ from predictor.training import OutcomePredictor
 
 METHOD_TITLES = {
     "hmm_detector": "HMM-aligned detectors, eq. 10 (paper's method)",
+    "weka_j48": "HMM-aligned detectors with Weka's J48 as the tree, eq. 10 (the paper's toolkit)",
     "no_time_prior": "HMM-aligned detectors without the time prior, eq. 10 with N = 1",
     "no_hmm": "same detectors (soft votes), no HMM weighting or time prior",
     "prefix_loglik": "prefix log-likelihood under the success HMM",

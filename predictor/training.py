@@ -42,6 +42,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from predictor.alignment import ANCHORS, LeftRightHMM
 from predictor.detectors import (
+    COMPARISON_KINDS,
     DETECTOR_KINDS,
     DetectorParams,
     group_folds,
@@ -131,7 +132,8 @@ class OutcomePredictor(BaseEstimator):
     ----------
     n_states : HMM states (paper: 5). n_iter, min_covar : Baum-Welch iterations, variance floor.
     window, polyorder : causal Savitzky-Golay filter of the features (frames, degree).
-    detector_kinds : detector kinds per chosen state (subset of ``("tree", "nb", "forest")``).
+    detector_kinds : detector kinds per chosen state (subset of ``("tree", "nb", "forest")``, or with
+        ``"j48"``, Weka's J48, for an evaluation that is not served: :mod:`predictor.detectors`).
     max_states, min_separability : at most how many states get detectors, and the separability a
         state needs to be a candidate (the set is chosen by inner grouped CV).
     gamma_floor : failure frames with a smaller posterior of the state are left out.
@@ -224,11 +226,9 @@ class OutcomePredictor(BaseEstimator):
     # --- validation -------------------------------------------------------------------------------
 
     def _check_params(self) -> None:
-        kinds = tuple(self.detector_kinds)
-        if not kinds or any(k not in DETECTOR_KINDS for k in kinds) or len(set(kinds)) != len(kinds):
-            raise ValueError(
-                f"detector_kinds: a non-empty subset of {DETECTOR_KINDS}, got {self.detector_kinds!r}"
-            )
+        kinds, known = tuple(self.detector_kinds), DETECTOR_KINDS + COMPARISON_KINDS
+        if not kinds or any(k not in known for k in kinds) or len(set(kinds)) != len(kinds):
+            raise ValueError(f"detector_kinds: a non-empty subset of {known}, got {self.detector_kinds!r}")
         if self.vote not in VOTES:
             raise ValueError(f"vote: must be one of {VOTES}, got {self.vote!r}")
         if not self.anchors or any(a not in ANCHORS for a in self.anchors):

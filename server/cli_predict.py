@@ -108,7 +108,12 @@ def run_evaluate(args: argparse.Namespace) -> int:
     segments = load_segments(args)
     params = _params(args)
     evaluation = cross_validate(
-        segments, params, n_splits=args.folds, baselines=not args.no_baselines, progress=log.info
+        segments,
+        params,
+        n_splits=args.folds,
+        baselines=not args.no_baselines,
+        progress=log.info,
+        weka_j48=args.weka_j48,
     )
     full = OutcomePredictor(**params).fit(segments)
     out = args.out or Settings().data_dir / "reports" / f"{args.dataset}-{args.phase}"
@@ -138,6 +143,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     evaluate.add_argument("--folds", type=int, default=5, help="outer grouped folds (default 5)")
     evaluate.add_argument("--no-baselines", action="store_true", help="evaluate the HMM detector only")
+    evaluate.add_argument(
+        "--weka-j48",
+        action="store_true",
+        help="add a row with Weka's own J48 as the tree detector, the paper's toolkit (the weka extra, Java)",
+    )
     evaluate.add_argument(
         "--dimension", type=int, help="feature index of Fig. 4 (default: the most separating)"
     )
