@@ -3,7 +3,7 @@
 from predictor.alignment import ANCHORS, LeftRightHMM
 from predictor.baselines import OracleBaseline, PrefixLikelihoodBaseline
 from predictor.defaults import ALERTING_FLIP, DEFAULT_MODEL_COMMANDS, default_model_path
-from predictor.detectors import DETECTOR_KINDS, DetectorParams, state_training_set
+from predictor.detectors import DEFAULT_DETECTOR_KINDS, DETECTOR_KINDS, DetectorParams, state_training_set
 from predictor.evaluation import PAPER_TABLE_I, Evaluation, MethodResult, cross_validate, metrics
 from predictor.fast_trees import FastForest, FastGaussianNB, FastTree, fast_evaluator
 from predictor.features import (
@@ -22,6 +22,7 @@ from predictor.training import OutcomePredictor
 __all__ = [
     "ALERTING_FLIP",
     "ANCHORS",
+    "DEFAULT_DETECTOR_KINDS",
     "DEFAULT_MODEL_COMMANDS",
     "DETECTOR_KINDS",
     "FAILURE_EVENTS",

@@ -13,10 +13,9 @@ Three kinds (:data:`DETECTOR_KINDS`):
   (``min_weight_fraction_leaf``, J48's ``minNumObj``) and cost-complexity pruning whose ``ccp_alpha``
   is chosen by grouped cross-validation (:func:`select_ccp_alpha`), not sklearn's fully grown tree;
 * ``"nb"``: Gaussian naive Bayes;
-* ``"forest"``: a small random forest of entropy trees (small so that it is cheap to serve).
-
-One more kind, ``"j48"`` (:data:`COMPARISON_KINDS`), is Weka's own J48 (:mod:`predictor.weka_j48`,
-the paper's toolkit) for the evaluation's comparison row; it is not served online.
+* ``"forest"``: a small random forest of entropy trees (small so that it is cheap to serve);
+* ``"j48"``: Weka's own J48 (:mod:`predictor.weka_j48`, the paper's toolkit), pruned by its error
+  estimate. Training needs the ``weka`` extra and Java; the served model holds it as tree arrays.
 
 Accuracies are weighted (with the balanced weights above, i.e. a weighted balanced accuracy) and
 measured by grouped cross-validation: whole groups (player styles) are held out, never frames.
@@ -34,10 +33,12 @@ from sklearn.model_selection import GroupKFold
 from sklearn.naive_bayes import GaussianNB
 from sklearn.tree import DecisionTreeClassifier
 
-DETECTOR_KINDS = ("tree", "nb", "forest")
-"""The detector kinds a served model may hold (and the predictor's default)."""
-COMPARISON_KINDS = ("j48",)
-"""Kinds the evaluation may train but the online detector cannot serve (Weka's J48 runs in a JVM)."""
+from predictor.weka_j48 import WekaJ48  # imports no Java: the JVM starts on the first fit
+
+DETECTOR_KINDS = ("tree", "nb", "forest", "j48")
+"""Every detector kind (the module docstring)."""
+DEFAULT_DETECTOR_KINDS = ("tree", "nb", "forest")
+"""The predictor's default kinds: the paper's three, none of which needs Java."""
 
 
 @dataclass(frozen=True)
@@ -124,7 +125,7 @@ def state_training_set(
 
 
 def make_detector(kind: str, params: DetectorParams, ccp_alpha: float = 0.0) -> ClassifierMixin:
-    """An unfitted detector of ``kind`` (one of :data:`DETECTOR_KINDS` or :data:`COMPARISON_KINDS`)."""
+    """An unfitted detector of ``kind`` (one of :data:`DETECTOR_KINDS`)."""
     if kind == "tree":
         return DecisionTreeClassifier(
             criterion="entropy",
@@ -144,10 +145,8 @@ def make_detector(kind: str, params: DetectorParams, ccp_alpha: float = 0.0) -> 
             n_jobs=1,
         )
     if kind == "j48":
-        from predictor.weka_j48 import WekaJ48  # the JVM is needed only by this comparison
-
         return WekaJ48()
-    raise ValueError(f"kind: must be one of {DETECTOR_KINDS + COMPARISON_KINDS}, got {kind!r}")
+    raise ValueError(f"kind: must be one of {DETECTOR_KINDS}, got {kind!r}")
 
 
 def group_folds(groups: np.ndarray, n_splits: int) -> list[tuple[np.ndarray, np.ndarray]]:

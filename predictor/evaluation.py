@@ -26,7 +26,7 @@ import numpy as np
 from sklearn.metrics import roc_auc_score
 
 from predictor.baselines import OracleBaseline, PrefixLikelihoodBaseline
-from predictor.detectors import DETECTOR_KINDS, group_folds
+from predictor.detectors import DEFAULT_DETECTOR_KINDS, group_folds
 from predictor.online import first_trigger
 from predictor.segmentation import SegmentRecord
 from predictor.training import OutcomePredictor
@@ -207,7 +207,7 @@ def cross_validate(
     (:func:`with_weka_j48`, the paper's toolkit; needs the ``weka`` extra)."""
     params = dict(params or {})
     j48_params = (
-        {**params, "detector_kinds": with_weka_j48(params.get("detector_kinds", DETECTOR_KINDS))}
+        {**params, "detector_kinds": with_weka_j48(params.get("detector_kinds", DEFAULT_DETECTOR_KINDS))}
         if weka_j48
         else None
     )

@@ -7,7 +7,8 @@ compute the probability of the failure class (label 1) for one frame in microsec
 * :class:`FastTree` / :class:`FastForest` walk ``tree_.children_left``, ``children_right``,
   ``feature`` and ``threshold``; a leaf's probability is its ``tree_.value`` (sklearn stores class fractions), a forest's
   the mean of its trees' (as sklearn does). sklearn compares ``float32(x) <= threshold``: inputs are
-  rounded to float32 first, so decisions equal sklearn's exactly.
+  rounded to float32 first, so decisions equal sklearn's exactly. Weka's J48 becomes one of them
+  through :meth:`predictor.weka_j48.WekaJ48.tree_arrays` (J48 sees the same float32-rounded frames).
 * :class:`FastGaussianNB` evaluates the Gaussian naive Bayes joint log-likelihood from ``theta_``,
   ``var_`` and ``class_prior_`` in float64. One frame goes through :class:`GaussianNBGroup`, which
   evaluates several naive Bayes detectors in one vectorised step: each alone would be a Python loop
@@ -25,6 +26,8 @@ import numpy as np
 from sklearn.ensemble import RandomForestClassifier
 from sklearn.naive_bayes import GaussianNB
 from sklearn.tree import DecisionTreeClassifier
+
+from predictor.weka_j48 import WekaJ48
 
 
 def _check_binary(model, name: str) -> None:
@@ -251,9 +254,13 @@ def _logistic(d: np.ndarray) -> np.ndarray:
 
 
 def fast_evaluator(model) -> FastForest | FastGaussianNB:
-    """The fast evaluator of a fitted tree, forest or Gaussian naive Bayes detector."""
+    """The fast evaluator of a fitted tree, forest, Weka J48 or Gaussian naive Bayes detector."""
     if isinstance(model, (DecisionTreeClassifier, RandomForestClassifier)):
         return FastForest.from_sklearn(model)
+    if isinstance(model, WekaJ48):
+        return FastForest.from_arrays(model.tree_arrays())
     if isinstance(model, GaussianNB):
         return FastGaussianNB.from_sklearn(model)
-    raise ValueError(f"no fast evaluator for {type(model).__name__}; expected a tree, forest or GaussianNB")
+    raise ValueError(
+        f"no fast evaluator for {type(model).__name__}; expected a tree, forest, WekaJ48 or GaussianNB"
+    )

@@ -25,10 +25,12 @@ FORMAT_NAME = "pancake-kitchen-outcome-detector"
 FORMAT_VERSION = 1
 
 
-def software_versions() -> dict[str, str]:
-    """Versions of the packages a model depends on."""
+def software_versions(weka: bool = False) -> dict[str, str]:
+    """Versions of the packages a model depends on (with ``weka``, python-weka-wrapper3's too: it
+    bundles the Weka that trained the model's J48 detectors)."""
     out = {}
-    for name in ("pancake-kitchen", "numpy", "scikit-learn", "hmmlearn", "scipy"):
+    names = ("pancake-kitchen", "numpy", "scikit-learn", "hmmlearn", "scipy")
+    for name in names + (("python-weka-wrapper3",) if weka else ()):
         try:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
@@ -61,7 +63,7 @@ def model_card(
         },
         "cv_balanced_accuracy": float(model.cv_balanced_accuracy_),
         "metrics": metrics or {},
-        "software": software_versions(),
+        "software": software_versions(weka="j48" in model.detector_kinds),
         "created_at": datetime.now(UTC).isoformat(),
         "command": command,
     }
@@ -106,7 +108,7 @@ def save_model(model: OutcomePredictor, path: Path, card: dict) -> Path:
 
 
 def _evaluator(kind: str, arrays: dict[str, np.ndarray]) -> FastForest | FastGaussianNB:
-    if kind in ("tree", "forest"):
+    if kind in ("tree", "forest", "j48"):
         return FastForest.from_arrays(arrays)
     if kind == "nb":
         return FastGaussianNB.from_arrays(arrays)

@@ -42,7 +42,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from predictor.alignment import ANCHORS, LeftRightHMM
 from predictor.detectors import (
-    COMPARISON_KINDS,
+    DEFAULT_DETECTOR_KINDS,
     DETECTOR_KINDS,
     DetectorParams,
     group_folds,
@@ -132,8 +132,9 @@ class OutcomePredictor(BaseEstimator):
     ----------
     n_states : HMM states (paper: 5). n_iter, min_covar : Baum-Welch iterations, variance floor.
     window, polyorder : causal Savitzky-Golay filter of the features (frames, degree).
-    detector_kinds : detector kinds per chosen state (subset of ``("tree", "nb", "forest")``, or with
-        ``"j48"``, Weka's J48, for an evaluation that is not served: :mod:`predictor.detectors`).
+    detector_kinds : detector kinds per chosen state, a subset of
+        :data:`~predictor.detectors.DETECTOR_KINDS` (default ``("tree", "nb", "forest")``; ``"j48"``
+        is Weka's J48 and needs Java to train).
     max_states, min_separability : at most how many states get detectors, and the separability a
         state needs to be a candidate (the set is chosen by inner grouped CV).
     gamma_floor : failure frames with a smaller posterior of the state are left out.
@@ -178,7 +179,7 @@ class OutcomePredictor(BaseEstimator):
         min_covar: float = 1e-3,
         window: int = 9,
         polyorder: int = 2,
-        detector_kinds: tuple[str, ...] = DETECTOR_KINDS,
+        detector_kinds: tuple[str, ...] = DEFAULT_DETECTOR_KINDS,
         max_states: int = 3,
         min_separability: float = 0.1,
         gamma_floor: float = 1e-3,
@@ -226,9 +227,11 @@ class OutcomePredictor(BaseEstimator):
     # --- validation -------------------------------------------------------------------------------
 
     def _check_params(self) -> None:
-        kinds, known = tuple(self.detector_kinds), DETECTOR_KINDS + COMPARISON_KINDS
-        if not kinds or any(k not in known for k in kinds) or len(set(kinds)) != len(kinds):
-            raise ValueError(f"detector_kinds: a non-empty subset of {known}, got {self.detector_kinds!r}")
+        kinds = tuple(self.detector_kinds)
+        if not kinds or any(k not in DETECTOR_KINDS for k in kinds) or len(set(kinds)) != len(kinds):
+            raise ValueError(
+                f"detector_kinds: a non-empty subset of {DETECTOR_KINDS}, got {self.detector_kinds!r}"
+            )
         if self.vote not in VOTES:
             raise ValueError(f"vote: must be one of {VOTES}, got {self.vote!r}")
         if not self.anchors or any(a not in ANCHORS for a in self.anchors):

@@ -9,9 +9,13 @@ its own error estimate (``confidence_factor``, Weka's ``-C``) and splits only wh
 keep at least ``min_instances`` of weight (``-M``); the defaults are Weka's, 0.25 and 2. Instance weights are Weka's
 instance weights (J48 is a weighted-instances handler), so gamma weighting means the same to both.
 
-It is a comparison, not a served detector: the online detector walks scikit-learn's tree arrays
-(:func:`predictor.fast_trees.fast_evaluator` has no evaluator for it), and the Java virtual machine
-it needs is started on first use and lives as long as the process (JPype cannot restart one).
+Training needs Java; serving does not. :meth:`WekaJ48.tree_arrays` reads the fitted tree out of the
+JVM (its nodes' attributes, split points and the class shares J48's ``getProbs`` returns at each
+leaf) as the flat arrays :class:`predictor.fast_trees.FastForest` walks, so a model file holds a J48
+as plain arrays like any other tree. Features are rounded to float32 before J48 sees them, in
+training and prediction alike, because the served detector walks float32-rounded frames (as
+scikit-learn's trees do): the walk then takes J48's own branch at every split. The Java virtual
+machine is started on first use and lives as long as the process (JPype cannot restart one).
 Needs the ``weka`` extra (``pip install -e ".[weka]"``; Weka is GPL-3.0) and a Java runtime.
 """
 
@@ -68,7 +72,8 @@ def _instances(X: np.ndarray, y: np.ndarray | None, weights: np.ndarray | None):
     data = jpype.JClass("weka.core.Instances")("frames", attributes, n)
     data.setClassIndex(n_features)
     label = np.full(n, np.nan) if y is None else y.astype(np.float64)  # NaN is Weka's missing value
-    rows = jpype.JArray(jpype.JDouble, 2)(np.column_stack([X, label]).astype(np.float64))
+    X32 = X.astype(np.float32).astype(np.float64)  # what the served walk compares (module docstring)
+    rows = jpype.JArray(jpype.JDouble, 2)(np.column_stack([X32, label]))
     w = np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64)
     for i in range(n):
         data.add(DenseInstance(float(w[i]), rows[i]))
@@ -133,5 +138,62 @@ class WekaJ48(ClassifierMixin, BaseEstimator):
         return np.asarray(self._model.distributionsForInstances(_instances(X, None, None)), dtype=np.float64)
 
     def predict(self, X: np.ndarray) -> np.ndarray:
-        """Labels ``(n,)``: the class of the larger share, ties to 0 (success), as J48's ``classifyInstance``."""
+        """Labels ``(n,)``: failure where its share exceeds 0.5, the rule of every served tree's vote.
+
+        J48's own ``classifyInstance`` needs a margin of 1e-6 between the shares; the two differ
+        only at leaves whose shares lie within 1e-6 of a half."""
         return (self.predict_proba(X)[:, 1] > 0.5).astype(np.int64)
+
+    def tree_arrays(self) -> dict[str, np.ndarray]:
+        """The fitted tree as :class:`predictor.fast_trees.FastForest` arrays of one tree.
+
+        Node 0 is the root; ``left`` / ``right`` (-1 at leaves), ``feature``, ``threshold`` (a frame
+        goes left where ``x[feature] <= threshold``, C4.5's numeric split), ``p_fail`` (at leaves:
+        the failure share J48's ``getProbs`` returns there; an empty branch's leaf takes its
+        parent split's share of that branch, as ``getProbs`` does) and ``roots`` (``[0]``).
+        """
+        check_is_fitted(self, "classes_")
+        jpype = _weka()
+        root_field = jpype.JClass("weka.classifiers.trees.J48").class_.getDeclaredField("m_root")
+        root_field.setAccessible(True)
+        empty_field = jpype.JClass("weka.classifiers.trees.j48.ClassifierTree").class_.getDeclaredField(
+            "m_isEmpty"
+        )
+        empty_field.setAccessible(True)
+        left: list[int] = []
+        right: list[int] = []
+        feature: list[int] = []
+        threshold: list[float] = []
+        p_fail: list[float] = []
+
+        def new_node(p: float) -> int:
+            for column, value in ((left, -1), (right, -1), (feature, 0), (threshold, 0.0), (p_fail, p)):
+                column.append(value)
+            return len(left) - 1
+
+        stack = [(root_field.get(self._model), new_node(0.0))]  # (Java subtree, its node index)
+        while stack:
+            tree, node = stack.pop()
+            if tree.isLeaf():  # its share: its own model's classProb, no subset given
+                p_fail[node] = float(tree.getLocalModel().classProb(1, None, -1))
+                continue
+            split = tree.getLocalModel()
+            if split.numSubsets() != 2:
+                raise ValueError(f"J48 split with {split.numSubsets()} branches; numeric features split in 2")
+            feature[node], threshold[node] = int(split.attIndex()), float(split.splitPoint())
+            children = []
+            for branch, son in enumerate(tree.getSons()):
+                if bool(empty_field.get(son)):
+                    children.append(new_node(float(split.classProb(1, None, branch))))
+                else:
+                    children.append(new_node(0.0))
+                    stack.append((son, children[-1]))
+            left[node], right[node] = children
+        return {
+            "left": np.array(left, dtype=np.int64),
+            "right": np.array(right, dtype=np.int64),
+            "feature": np.array(feature, dtype=np.int64),
+            "threshold": np.array(threshold, dtype=np.float64),
+            "p_fail": np.array(p_fail, dtype=np.float64),
+            "roots": np.array([0], dtype=np.int64),
+        }

@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 from predictor import OutcomePredictor, cross_validate, save_model, write_report
+from predictor.detectors import DEFAULT_DETECTOR_KINDS, DETECTOR_KINDS
 from predictor.segmentation import SegmentRecord
 from predictor.training import SELECTIONS
 from server.export import read_parquet_export
@@ -41,6 +42,13 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cv-splits", type=int, default=5, help="grouped folds of the inner choices")
     parser.add_argument("--vote", choices=["hard", "soft"], default="hard", help="detector votes c_i(t)")
     parser.add_argument("--frame-stride", type=int, default=1, help="keep every n-th training frame")
+    parser.add_argument(
+        "--detectors",
+        type=_detector_kinds,
+        default=DEFAULT_DETECTOR_KINDS,
+        help=f"detector kinds per chosen state, comma-separated, of {', '.join(DETECTOR_KINDS)} (default "
+        f"{','.join(DEFAULT_DETECTOR_KINDS)}; j48 is Weka's J48, the weka extra and Java to train)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="random state of the forests")
     parser.add_argument(
         "--selection",
@@ -63,8 +71,19 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _detector_kinds(text: str) -> tuple[str, ...]:
+    kinds = tuple(k.strip() for k in text.split(",") if k.strip())
+    unknown = [k for k in kinds if k not in DETECTOR_KINDS]
+    if not kinds or unknown or len(set(kinds)) != len(kinds):
+        raise argparse.ArgumentTypeError(
+            f"a comma-separated list of distinct kinds of {', '.join(DETECTOR_KINDS)}, got {text!r}"
+        )
+    return kinds
+
+
 def _params(args: argparse.Namespace) -> dict:
     return {
+        "detector_kinds": args.detectors,
         "n_states": args.n_states,
         "cv_splits": args.cv_splits,
         "vote": args.vote,

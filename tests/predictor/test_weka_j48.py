@@ -14,6 +14,8 @@ from conftest import SMALL_PARAMS
 from sklearn.exceptions import NotFittedError
 
 from predictor.evaluation import cross_validate, with_weka_j48
+from predictor.fast_trees import fast_evaluator
+from predictor.persistence import load_detector, model_card, save_model
 from predictor.report import write_report
 from predictor.training import OutcomePredictor
 from predictor.weka_j48 import WekaJ48, _instances, _weka
@@ -94,13 +96,34 @@ def test_j48_rejects_bad_input():
         WekaJ48().fit(X, y).predict_proba(X[:, :3])
 
 
-def test_a_predictor_with_j48_trains_but_is_not_served(flip_segments):
+def test_j48_tree_arrays_walk_to_wekas_probabilities():
+    """The served walk of the tree read out of the JVM gives Weka's own probabilities, to the bit,
+    on frames it was not trained on (float64 inputs: both sides round them to float32)."""
+    rng = np.random.default_rng(7)
+    X = rng.normal(size=(6000, 6))
+    y = ((X[:, 0] + 0.5 * X[:, 1] ** 2 - X[:, 4] > 0.5) ^ (rng.random(6000) < 0.15)).astype(np.int64)
+    model = WekaJ48().fit(X, y, sample_weight=rng.uniform(0.2, 3.0, 6000))
+    served = fast_evaluator(model)
+    assert served.left.size == 2 * model.n_leaves_ - 1 > 50  # a binary tree of J48's leaves
+    X_new = 1.3 * rng.normal(size=(5000, 6))
+    weka = model.predict_proba(X_new)[:, 1]
+    np.testing.assert_array_equal(served.proba(X_new), weka)
+    one = [served.proba_one(np.float32(row).tolist()) for row in X_new[:500]]
+    np.testing.assert_array_equal(one, weka[:500])
+
+
+def test_a_predictor_with_j48_is_served_without_java(flip_segments, tmp_path):
+    """Trained with J48, saved and loaded: the online detector walks the J48 arrays and scores each
+    frame as the offline eq. 10 on Weka's votes does."""
     model = OutcomePredictor(**{**FAST, "detector_kinds": ("j48", "nb")}).fit(flip_segments)
-    assert {kind for _, kind, _ in model.detectors_} <= {"j48", "nb"}
     assert any(isinstance(est, WekaJ48) for _, _, est in model.detectors_)
-    assert np.isfinite(model.score(flip_segments[0])).all()
-    with pytest.raises(ValueError, match="no fast evaluator for WekaJ48"):
-        model.to_spec()
+    path = save_model(model, tmp_path / "flip.npz", model_card(model, "synthetic"))
+    spec = load_detector(path)
+    assert "j48" in spec.kinds and spec.card["software"]["python-weka-wrapper3"] != "unknown"
+    for seg in flip_segments[:: max(1, len(flip_segments) // 6)]:
+        session = spec.new_session()
+        online = np.array([session.push(p, e) for p, e in zip(seg.pos, seg.euler, strict=True)])
+        np.testing.assert_allclose(online, model.score(seg), rtol=1e-9, atol=1e-15)
 
 
 def test_the_weka_row_replaces_the_tree(flip_segments, tmp_path):
@@ -120,7 +143,7 @@ def test_the_weka_row_replaces_the_tree(flip_segments, tmp_path):
     assert "| HMM-aligned detectors | HMM-aligned detectors with Weka's J48 as the tree |" in text
 
 
-def test_cli_evaluate_adds_the_weka_row(flip_episodes, tmp_path, capsys):
+def test_cli_trains_with_j48_and_evaluates_the_weka_row(flip_episodes, tmp_path, capsys):
     import json
 
     from server.cli import main
@@ -130,7 +153,15 @@ def test_cli_evaluate_adds_the_weka_row(flip_episodes, tmp_path, capsys):
     store = Store.open(url)
     store.save_episodes([StoredEpisode(e.meta, e.frames, e.events) for e in flip_episodes])
     store.close()
+    common = ["--dataset", "synthetic", "--store", url, "--phase", "flip", "--cv-splits", "2"]
+    out = tmp_path / "flip.npz"
+    assert main(["train", *common, "--detectors", "j48,nb", "--out", str(out)]) == 0
+    assert sorted(set(load_detector(out).kinds)) == ["j48", "nb"]
+    with pytest.raises(SystemExit):
+        main(["train", *common, "--detectors", "j48,svm", "--out", str(out)])
+    assert "distinct kinds of tree, nb, forest, j48, got 'j48,svm'" in capsys.readouterr().err
     report = tmp_path / "rep"
-    args = ["evaluate", "--dataset", "synthetic", "--store", url, "--phase", "flip", "--cv-splits", "2"]
-    assert main([*args, "--out", str(report), "--folds", "3", "--no-baselines", "--weka-j48"]) == 0
+    assert (
+        main(["evaluate", *common, "--out", str(report), "--folds", "3", "--no-baselines", "--weka-j48"]) == 0
+    )
     assert list(json.loads((report / "metrics.json").read_text())) == ["hmm_detector", "weka_j48"]
