@@ -30,13 +30,16 @@ DEFAULT_MODEL_COMMANDS = {
     ),
     "flip": (
         "pancake generate --phase flip --seed 1 --dataset flip-large --episodes 320 --workers 2",
-        "pancake train --dataset flip-large --phase flip --frame-stride 2 --out predictor/models/flip.npz",
+        "pancake train --dataset flip-large --phase flip --frame-stride 2 --detectors j48,nb,forest "
+        "--out predictor/models/flip.npz",
     ),
 }
 """Per segment, the command sequence that makes ``predictor/models/<segment>.npz`` (run from the
 repository root). The pour's model ranks its states by inner-CV AUC and has the elapsed-time feature
 (:class:`predictor.training.OutcomePredictor`'s ``selection`` and ``elapsed_time``): on the pour set's
-grouped cross-validation both did better than the defaults, on the flip set's they did not."""
+grouped cross-validation both did better than the defaults, on the flip set's they did not. The flip's
+trees are Weka's J48 (the ``weka`` extra and Java are needed to remake it, not to serve it): on three
+flip sets' grouped cross-validation they beat the scikit-learn tree."""
 
 ALERTING_FLIP = ("clumsy", 644602188)
 """``(style, seed)`` of a scripted flip that fails and that the default flip model alerts on before the
