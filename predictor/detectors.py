@@ -7,7 +7,7 @@ not to fire elsewhere in the segment. The failure class's weights are then scale
 classes carry the same total weight (the paper's "we account for the under representation by
 weighting the data set"). Labels: 1 = failure, 0 = success.
 
-Three kinds (:data:`DETECTOR_KINDS`):
+Four kinds (:data:`DETECTOR_KINDS`):
 
 * ``"tree"``: a J48-like decision tree: entropy splits, a weighted minimum leaf
   (``min_weight_fraction_leaf``, J48's ``minNumObj``) and cost-complexity pruning whose ``ccp_alpha``
