@@ -255,7 +255,13 @@ def test_a_game_played_with_the_keys_grasps_the_spatula_pushes_the_pancake_off_a
             " return items.length === 1 && items[0].dataset.kind === 'episode_started'; }"
         )
         assert page.is_hidden("#outcome")
-        assert page.inner_text("#phase-title") == "Take the spatula"
+        # episode_started drops the old episode's state; the title follows the new episode's first
+        # state, which may arrive after the event on a loaded machine
+        wait_for_hud(
+            page,
+            "document.getElementById('phase-title').textContent === 'Take the spatula'",
+            "the new episode's phase title",
+        )
         live = httpx.get(f"{server.base_url}/api/sessions/{session_id}", timeout=TIMEOUT_S).json()
         assert live["episode_id"] != first_episode["episode_id"]
         page.wait_for_function("window.pancake.target !== null && window.pancake.target.position[2] > 0.2")
