@@ -41,6 +41,13 @@ DEFAULT_DETECTOR_KINDS = ("tree", "nb", "forest")
 """The predictor's default kinds: the paper's three, none of which needs Java."""
 
 
+def check_detector_kinds(kinds: Sequence[str]) -> None:
+    """``kinds`` are distinct :data:`DETECTOR_KINDS`, at least one; raises ``ValueError`` otherwise."""
+    kinds = tuple(kinds)
+    if not kinds or any(k not in DETECTOR_KINDS for k in kinds) or len(set(kinds)) != len(kinds):
+        raise ValueError(f"detector_kinds: a non-empty subset of {DETECTOR_KINDS}, got {kinds!r}")
+
+
 @dataclass(frozen=True)
 class DetectorParams:
     """Hyper-parameters of the three detector kinds (fractions are of the total sample weight)."""

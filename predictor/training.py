@@ -43,8 +43,8 @@ from sklearn.utils.validation import check_is_fitted
 from predictor.alignment import ANCHORS, LeftRightHMM
 from predictor.detectors import (
     DEFAULT_DETECTOR_KINDS,
-    DETECTOR_KINDS,
     DetectorParams,
+    check_detector_kinds,
     group_folds,
     make_detector,
     select_ccp_alpha,
@@ -227,11 +227,7 @@ class OutcomePredictor(BaseEstimator):
     # --- validation -------------------------------------------------------------------------------
 
     def _check_params(self) -> None:
-        kinds = tuple(self.detector_kinds)
-        if not kinds or any(k not in DETECTOR_KINDS for k in kinds) or len(set(kinds)) != len(kinds):
-            raise ValueError(
-                f"detector_kinds: a non-empty subset of {DETECTOR_KINDS}, got {self.detector_kinds!r}"
-            )
+        check_detector_kinds(self.detector_kinds)
         if self.vote not in VOTES:
             raise ValueError(f"vote: must be one of {VOTES}, got {self.vote!r}")
         if not self.anchors or any(a not in ANCHORS for a in self.anchors):

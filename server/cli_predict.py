@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 from predictor import OutcomePredictor, cross_validate, save_model, write_report
-from predictor.detectors import DEFAULT_DETECTOR_KINDS, DETECTOR_KINDS
+from predictor.detectors import DEFAULT_DETECTOR_KINDS, DETECTOR_KINDS, check_detector_kinds
 from predictor.segmentation import SegmentRecord
 from predictor.training import SELECTIONS
 from server.export import read_parquet_export
@@ -73,11 +73,12 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
 
 def _detector_kinds(text: str) -> tuple[str, ...]:
     kinds = tuple(k.strip() for k in text.split(",") if k.strip())
-    unknown = [k for k in kinds if k not in DETECTOR_KINDS]
-    if not kinds or unknown or len(set(kinds)) != len(kinds):
+    try:
+        check_detector_kinds(kinds)
+    except ValueError:
         raise argparse.ArgumentTypeError(
             f"a comma-separated list of distinct kinds of {', '.join(DETECTOR_KINDS)}, got {text!r}"
-        )
+        ) from None
     return kinds
 
 
