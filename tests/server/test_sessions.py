@@ -367,7 +367,10 @@ def test_a_failing_flip_is_alerted_before_the_pancake_leaves_the_griddle(server)
     if default_model_path("flip") is None:
         pytest.skip("the package ships no default flip model (predictor/models/flip.npz)")
     kitchen_seed, commands = scripted_commands("flip", *ALERTING_FLIP)
-    created = _create(server.base_url, seed=kitchen_seed)
+    # Stepped, so the server plays the very flip the packaged model is checked to alert on
+    # (tests/predictor/test_default_model.py): in real time a loaded machine makes the open-loop
+    # commands drift from the physics and the flip fails otherwise, or later, or not at all.
+    created = _create(server.base_url, seed=kitchen_seed, pacing="stepped")
     player, watcher = _play(server, created, commands)
     alerts = player.of("alert")
     assert len(alerts) == 1, f"expected one flip alert, got {alerts}"
