@@ -2,6 +2,8 @@
 
 Both read the episodes of ``--dataset`` from the store (``--store URL``, default the settings'
 store) or from a Parquet export (``--parquet FILE``) and cut the ``--phase`` segments.
+``--dataset a,b`` pools the episodes of several datasets (say a generated set and the players'
+contributions, or sets of several seeds): more episodes per player style for the same grouped folds.
 
 * ``pancake train --dataset NAME --phase flip`` fits the predictor on every segment and writes the
   model file (default ``<data dir>/models/<phase>.npz``) the server loads for live alerts;
@@ -32,7 +34,12 @@ log = logging.getLogger(__name__)
 
 
 def _add_common(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--dataset", required=True, help="dataset name the episodes were generated for")
+    parser.add_argument(
+        "--dataset",
+        required=True,
+        type=_dataset_names,
+        help="dataset name the episodes were generated for; several, comma-separated, are pooled",
+    )
     source = parser.add_mutually_exclusive_group()
     source.add_argument("--store", help="store URL (default: PANCAKE_DATABASE_URL or the data dir's SQLite)")
     source.add_argument("--parquet", type=Path, help="read the episodes from a Parquet export instead")
@@ -71,6 +78,15 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _dataset_names(text: str) -> tuple[str, ...]:
+    names = tuple(n.strip() for n in text.split(","))
+    if not all(names) or len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(
+            f"one dataset name or several distinct ones, comma-separated, got {text!r}"
+        )
+    return names
+
+
 def _detector_kinds(text: str) -> tuple[str, ...]:
     kinds = tuple(k.strip() for k in text.split(",") if k.strip())
     try:
@@ -97,15 +113,18 @@ def _params(args: argparse.Namespace) -> dict:
 
 
 def load_segments(args: argparse.Namespace) -> list[SegmentRecord]:
-    """The labelled ``--phase`` segments of ``--dataset`` (complete episodes only)."""
+    """The labelled ``--phase`` segments of the ``--dataset`` names' episodes, pooled (complete
+    episodes only); ``ValueError`` when a named dataset has none."""
     if args.parquet is not None:
-        episodes = [e for e in read_parquet_export(args.parquet) if e.meta.dataset == args.dataset]
-        if not episodes:
-            raise ValueError(f"no episodes of dataset {args.dataset!r} in {args.parquet}")
+        episodes = [e for e in read_parquet_export(args.parquet) if e.meta.dataset in args.dataset]
+        found = {e.meta.dataset for e in episodes}
+        for name in args.dataset:
+            if name not in found:
+                raise ValueError(f"no episodes of dataset {name!r} in {args.parquet}")
     else:
         store = Store.open(args.store or Settings().store_url())
         try:
-            episodes = stored_episodes(store, args.dataset)
+            episodes = [e for name in args.dataset for e in stored_episodes(store, name)]
         finally:
             store.close()
     return labelled_segments(episodes, args.phase, group_key=args.group_key)
@@ -114,7 +133,7 @@ def load_segments(args: argparse.Namespace) -> list[SegmentRecord]:
 def run_train(args: argparse.Namespace) -> int:
     segments = load_segments(args)
     command = "pancake " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    model, card = train_model(segments, _params(args), args.dataset, command)
+    model, card = train_model(segments, _params(args), ",".join(args.dataset), command)
     out = args.out or Settings().data_dir / "models" / f"{args.phase}.npz"
     path = save_model(model, Path(out), card)
     print(
@@ -136,8 +155,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
         weka_j48=args.weka_j48,
     )
     full = OutcomePredictor(**params).fit(segments)
-    out = args.out or Settings().data_dir / "reports" / f"{args.dataset}-{args.phase}"
-    path = write_report(evaluation, segments, full, Path(out), args.dataset, args.dimension)
+    out = args.out or Settings().data_dir / "reports" / f"{'+'.join(args.dataset)}-{args.phase}"
+    path = write_report(evaluation, segments, full, Path(out), ",".join(args.dataset), args.dimension)
     m = evaluation.metrics()["hmm_detector"]
     (tn, fp), (fn, tp) = m["confusion"]
     print(

@@ -168,3 +168,43 @@ def test_cli_train_and_evaluate_on_a_store(flip_episodes, tmp_path, capsys):
     assert "paper [[20, 6], [7, 12]]" in out and (report / "report.md").is_file()
     assert main(["train", "--dataset", "nothing", "--store", url, "--out", str(model)]) == 1
     assert "no complete episodes" in capsys.readouterr().err
+
+
+def test_cli_pools_the_episodes_of_several_datasets(flip_episodes, tmp_path, capsys):
+    import dataclasses
+
+    from predictor.persistence import load_model_card
+    from server.cli import main
+    from server.export import export_parquet
+    from server.store import Store, StoredEpisode
+
+    url = f"sqlite:///{tmp_path / 'store.sqlite3'}"
+    store = Store.open(url)
+    halves = {"first": flip_episodes[::2], "second": flip_episodes[1::2]}
+    store.save_episodes(
+        [
+            StoredEpisode(dataclasses.replace(e.meta, dataset=name), e.frames, e.events)
+            for name, episodes in halves.items()
+            for e in episodes
+        ]
+    )
+    ids = sorted(e.meta.episode_id for e in flip_episodes)
+    bundle = tmp_path / "episodes.parquet"
+    export_parquet(store, ids, bundle)
+    store.close()
+    model = tmp_path / "flip.npz"
+    for source, missing in (
+        (["--store", url], "no complete episodes"),
+        (["--parquet", str(bundle)], "no episodes"),
+    ):
+        common = [*source, "--phase", "flip", "--cv-splits", "2", "--out", str(model)]
+        assert main(["train", "--dataset", "first,second", *common]) == 0
+        card = load_model_card(model)
+        assert card["dataset"] == "first,second" and sorted(card["training_episode_ids"]) == ids
+        assert main(["train", "--dataset", "first,nothing", *common]) == 1
+        assert f"{missing} of dataset 'nothing'" in capsys.readouterr().err
+        model.unlink()
+    for bad in ("first,first", "first,", ","):
+        with pytest.raises(SystemExit):
+            main(["train", "--dataset", bad, *common])
+        assert "distinct ones, comma-separated" in capsys.readouterr().err
