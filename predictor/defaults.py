@@ -29,17 +29,18 @@ DEFAULT_MODEL_COMMANDS = {
         "--out predictor/models/pour.npz",
     ),
     "flip": (
-        "pancake generate --phase flip --seed 1 --dataset flip-large --episodes 320 --workers 2",
-        "pancake train --dataset flip-large --phase flip --frame-stride 2 --detectors j48,nb,forest "
-        "--out predictor/models/flip.npz",
+        "pancake generate --phase flip --seed 4 --dataset flip-960 --episodes 960 --workers 2",
+        "pancake train --dataset flip-960 --phase flip --frame-stride 2 --out predictor/models/flip.npz",
     ),
 }
 """Per segment, the command sequence that makes ``predictor/models/<segment>.npz`` (run from the
 repository root). The pour's model ranks its states by inner-CV AUC and has the elapsed-time feature
 (:class:`predictor.training.OutcomePredictor`'s ``selection`` and ``elapsed_time``): on the pour set's
 grouped cross-validation both did better than the defaults, on the flip set's they did not. The flip's
-trees are Weka's J48 (the ``weka`` extra and Java are needed to remake it, not to serve it): on three
-flip sets' grouped cross-validation they beat the scikit-learn tree."""
+model learns from 960 episodes, three times the pour's (a flip episode costs a tenth of a pour's to
+generate): in grouped cross-validation on that set it keeps its false alarms under 10 %, where on
+320-episode sets it did not, and Weka's J48 no longer beats the scikit-learn tree there, as it did
+on the smaller sets."""
 
 ALERTING_FLIP = ("clumsy", 644602188)
 """``(style, seed)`` of a scripted flip that fails and that the default flip model alerts on before the
