@@ -25,8 +25,9 @@ SEGMENTS = ("pour", "flip")
 DEFAULT_MODEL_COMMANDS = {
     "pour": (
         "pancake generate --phase pour --seed 1 --dataset pour-large --episodes 320 --workers 2",
-        "pancake train --dataset pour-large --phase pour --frame-stride 2 --selection auc --elapsed-time "
-        "--out predictor/models/pour.npz",
+        "pancake generate --phase pour --seed 2 --dataset pour-seed2 --episodes 320 --workers 2",
+        "pancake train --dataset pour-large,pour-seed2 --phase pour --frame-stride 2 --selection auc "
+        "--elapsed-time --out predictor/models/pour.npz",
     ),
     "flip": (
         "pancake generate --phase flip --seed 4 --dataset flip-960 --episodes 960 --workers 2",
@@ -36,11 +37,11 @@ DEFAULT_MODEL_COMMANDS = {
 """Per segment, the command sequence that makes ``predictor/models/<segment>.npz`` (run from the
 repository root). The pour's model ranks its states by inner-CV AUC and has the elapsed-time feature
 (:class:`predictor.training.OutcomePredictor`'s ``selection`` and ``elapsed_time``): on the pour set's
-grouped cross-validation both did better than the defaults, on the flip set's they did not. The flip's
-model learns from 960 episodes, three times the pour's (a flip episode costs a tenth of a pour's to
-generate): in grouped cross-validation on that set it keeps its false alarms under 10 %, where on
-320-episode sets it did not, and Weka's J48 no longer beats the scikit-learn tree there, as it did
-on the smaller sets."""
+grouped cross-validation both did better than the defaults, on the flip set's they did not. Both learn from
+more episodes than one 320-episode set holds, which did better in grouped cross-validation: the
+pour's from two such sets pooled (an hour and a half to generate on two cores), the flip's from 960
+episodes (a flip episode costs a tenth of a pour's). On the 960 flips Weka's J48 no longer beats the
+scikit-learn tree, as it did on 320-episode sets."""
 
 ALERTING_FLIP = ("clumsy", 644602188)
 """``(style, seed)`` of a scripted flip that fails and that the default flip model alerts on before the
