@@ -206,5 +206,5 @@ def test_cli_pools_the_episodes_of_several_datasets(flip_episodes, tmp_path, cap
         model.unlink()
     for bad in ("first,first", "first,", ","):
         with pytest.raises(SystemExit):
-            main(["train", "--dataset", bad, *common])
+            main(["train", "--dataset", bad, "--store", url, "--out", str(model)])
         assert "distinct ones, comma-separated" in capsys.readouterr().err
