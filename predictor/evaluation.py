@@ -14,7 +14,9 @@ segment (the ROC curve sweeps the threshold over it). Metrics (failure is the po
   sweeps one factor on every fold's threshold);
 * lead time of the detected failures: ``(failure frame - detection frame) / rate`` s, positive when
   the alarm came before the failure event; earliness: the fraction of the segment elapsed at the alarm;
-* per failure kind (spilled, fell off, ...): how many segments, the recall and the median lead time.
+* per failure kind (spilled, fell off, ...): how many segments, the recall and the median lead time;
+* per held-out group (player style): its successes' false-alarm rate and its failures' recall, which
+  show whether the errors come from one style unlike those the fold's model learnt from.
 """
 
 from __future__ import annotations
@@ -40,7 +42,8 @@ class MethodResult:
     """Per-segment results of one method over all outer folds (arrays of shape ``(n_segments,)``).
 
     ``trigger_frame`` and ``failure_frame`` are -1 where there is none; ``failure_kind`` is the
-    judged failure's name (``""`` for successes); ``scores`` keeps each segment's per-frame scores
+    judged failure's name (``""`` for successes); ``group`` the segment's cross-validation group;
+    ``scores`` keeps each segment's per-frame scores
     (None for methods without them). ``threshold_relation`` says how a score compares across folds:
     ``"ratio"`` (non-negative scores whose scale differs per fold: eq. 10), ``"offset"`` (scores in
     shared units with a per-fold threshold: nats per frame), ``"absolute"`` (probabilities, one
@@ -58,6 +61,7 @@ class MethodResult:
     rate_hz: float
     fold: np.ndarray
     failure_kind: np.ndarray | None = None
+    group: np.ndarray | None = None
     scores: list[np.ndarray] | None = None
     thresholds: list[float] = field(default_factory=list)
     threshold_relation: str = "absolute"
@@ -115,7 +119,25 @@ def metrics(result: MethodResult) -> dict:
         "detected_before_failure": float((lead > 0).mean()) if lead.size else float("nan"),
         "median_earliness": float(np.median(earliness)) if earliness.size else float("nan"),
         "by_failure_kind": by_kind,
+        "by_group": {} if result.group is None else _by_group(result.group, y, p),
     }
+
+
+def _by_group(group: np.ndarray, y: np.ndarray, p: np.ndarray) -> dict[str, dict]:
+    """Per group: its successes and failures, the accuracy, the false-alarm rate on its successes
+    and the recall of its failures (NaN where it has none of the class)."""
+    out = {}
+    for name in sorted(set(group.tolist())):
+        g = group == name
+        n_ok, n_fail = int((g & ~y).sum()), int((g & y).sum())
+        out[str(name)] = {
+            "n_ok": n_ok,
+            "n_failed": n_fail,
+            "accuracy": float((g & (y == p)).sum() / g.sum()),
+            "false_alarm_rate": float((g & ~y & p).sum() / n_ok) if n_ok else float("nan"),
+            "failure_recall": float((g & y & p).sum() / n_fail) if n_fail else float("nan"),
+        }
+    return out
 
 
 NO_HMM_VOTE = "soft"
@@ -161,6 +183,7 @@ def _empty(name: str, segments: Sequence[SegmentRecord], folds) -> MethodResult:
         rate_hz=segments[0].rate_hz,
         fold=fold,
         failure_kind=np.array(["" if s.failure is None else s.failure.value for s in segments], dtype=object),
+        group=np.array([s.group for s in segments], dtype=object),
         scores=[np.zeros(0)] * n,
         threshold_relation=THRESHOLD_RELATIONS.get(name, "absolute"),
     )

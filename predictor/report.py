@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -51,29 +51,65 @@ def table_i(confusion: Sequence[Sequence[int]]) -> str:
     return "\n".join(lines)
 
 
+def _breakdown(
+    all_metrics: dict[str, dict],
+    key: str,
+    heading: str,
+    blurb: str,
+    columns: tuple[str, ...],
+    counts: Callable[[dict], list[str]],
+    cell: Callable[[dict], str],
+) -> list[str]:
+    """Markdown lines of a table with one row per entry of the metrics' ``key`` breakdown: the
+    entry's name, its ``counts`` (the main method's row), then each method's ``cell``; empty when the
+    main method's breakdown is."""
+    rows = all_metrics["hmm_detector"].get(key, {})
+    if not rows:
+        return []
+    names = list(all_metrics)
+    titles = [METHOD_TITLES.get(n, n).split(",")[0] for n in names]
+    lines = [
+        f"## {heading}",
+        "",
+        blurb,
+        "",
+        "| " + " | ".join([*columns, *titles]) + " |",
+        "|---|" + "---:|" * (len(columns) - 1 + len(names)),
+    ]
+    for entry, row in rows.items():
+        cells = [cell(all_metrics[name][key].get(entry, {})) for name in names]
+        lines.append("| " + " | ".join([entry, *counts(row), *cells]) + " |")
+    lines.append("")
+    return lines
+
+
 def by_failure_kind(all_metrics: dict[str, dict]) -> list[str]:
     """Markdown lines of the per-failure-kind table: segments, then each method's recall and median
     lead time (empty when the segments carry no failure kinds)."""
-    kinds = all_metrics["hmm_detector"]["by_failure_kind"]
-    if not kinds:
-        return []
-    names = list(all_metrics)
-    lines = [
-        "## By failure kind",
-        "",
+    return _breakdown(
+        all_metrics,
+        "by_failure_kind",
+        "By failure kind",
         "Recall / median lead time of each method on the failed segments of each kind.",
-        "",
-        "| failure | segments | " + " | ".join(METHOD_TITLES.get(n, n).split(",")[0] for n in names) + " |",
-        "|---|---:|" + "---:|" * len(names),
-    ]
-    for kind, row in kinds.items():
-        cells = []
-        for name in names:
-            k = all_metrics[name]["by_failure_kind"].get(kind, {})
-            cells.append(f"{_pct(k.get('recall'))} / {_num(k.get('median_lead_time_s'), ' s')}")
-        lines.append(f"| {kind} | {row['n']} | " + " | ".join(cells) + " |")
-    lines.append("")
-    return lines
+        ("failure", "segments"),
+        lambda row: [str(row["n"])],
+        lambda k: f"{_pct(k.get('recall'))} / {_num(k.get('median_lead_time_s'), ' s')}",
+    )
+
+
+def by_held_out_group(all_metrics: dict[str, dict]) -> list[str]:
+    """Markdown lines of the per-group table: each held-out group's successes and failures, then each
+    method's false-alarm rate on those successes and recall of those failures (empty without groups)."""
+    return _breakdown(
+        all_metrics,
+        "by_group",
+        "By held-out group",
+        "False alarms on the group's successes / recall of its failures, each method's model trained "
+        "without the group (the fold that holds it out).",
+        ("group", "successes", "failures"),
+        lambda row: [str(row["n_ok"]), str(row["n_failed"])],
+        lambda g: f"{_pct(g.get('false_alarm_rate'))} / {_pct(g.get('failure_recall'))}",
+    )
 
 
 def write_report(
@@ -165,6 +201,7 @@ def write_report(
         "segment gets the full vote and the baseline cannot tell segments apart.",
         "",
         *by_failure_kind(all_metrics),
+        *by_held_out_group(all_metrics),
         "## The model trained on all segments",
         "",
     ]

@@ -35,6 +35,7 @@ def test_metrics_on_a_known_result():
         rate_hz=60.0,
         fold=np.zeros(6, int),
         failure_kind=np.array(["", "", "", "fell_off", "fell_off", "pushed_off"], dtype=object),
+        group=np.array(list("xxyxyy"), dtype=object),
     )
     m = metrics(res)
     assert m["confusion"] == [[2, 1], [1, 2]]
@@ -48,6 +49,15 @@ def test_metrics_on_a_known_result():
     assert m["by_failure_kind"]["fell_off"] == {"n": 2, "recall": 1.0, "median_lead_time_s": 0.5}
     assert m["by_failure_kind"]["pushed_off"]["recall"] == 0.0
     assert np.isnan(m["by_failure_kind"]["pushed_off"]["median_lead_time_s"])
+    # group x: a false alarm on one of its two successes, its one failure caught
+    assert m["by_group"]["x"] == {
+        "n_ok": 2,
+        "n_failed": 1,
+        "accuracy": pytest.approx(2 / 3),
+        "false_alarm_rate": 0.5,
+        "failure_recall": 1.0,
+    }
+    assert m["by_group"]["y"]["false_alarm_rate"] == 0.0 and m["by_group"]["y"]["failure_recall"] == 0.5
 
 
 def test_roc_auc_pools_the_folds_relative_to_their_thresholds():
@@ -140,6 +150,13 @@ def test_cross_validation_and_report(flip_segments, tmp_path):
     assert "- no time prior (states by inner-CV balanced accuracy): threshold" in flat_text
     assert "| success |" in text and "| 20 | 6 |" in text and "71.1 %" in text
     assert "## By failure kind" in text
+    # one row per held-out style; its cells add up to the confusion matrix's false alarms
+    by_group = all_m["hmm_detector"]["by_group"]
+    assert sorted(by_group) == sorted(set(groups.tolist()))
+    false_alarms = sum(round(g["false_alarm_rate"] * g["n_ok"]) for g in by_group.values() if g["n_ok"])
+    assert false_alarms == all_m["hmm_detector"]["confusion"][0][1]
+    for group, g in by_group.items():
+        assert f"| {group} | {g['n_ok']} | {g['n_failed']} |" in text
     for name in ("confusion.png", "roc.png", "lead_time.png", "fig4_states.png", "fig5_trajectory.png"):
         assert (tmp_path / "report" / name).stat().st_size > 1000, name
 
