@@ -39,7 +39,7 @@ repository root). The pour's model ranks its states by inner-CV AUC and has the 
 (:class:`predictor.training.OutcomePredictor`'s ``selection`` and ``elapsed_time``): on the pour set's
 grouped cross-validation both did better than the defaults, on the flip set's they did not. Both learn from
 more episodes than one 320-episode set holds, which did better in grouped cross-validation: the
-pour's from two such sets pooled (an hour and a half to generate on two cores), the flip's from 960
+pour's from two such sets pooled (about half an hour each to generate with two workers), the flip's from 960
 episodes (a flip episode costs a tenth of a pour's). On the 960 flips Weka's J48 no longer beats the
 scikit-learn tree, as it did on 320-episode sets."""
 
