@@ -17,10 +17,18 @@ segment (the ROC curve sweeps the threshold over it). Metrics (failure is the po
 * per failure kind (spilled, fell off, ...): how many segments, the recall and the median lead time;
 * per held-out group (player style): its successes' false-alarm rate and its failures' recall, which
   show whether the errors come from one style unlike those the fold's model learnt from.
+
+The folds hold each group out whole (``split="group"``, the setting of the paper's players and of every
+figure this project reports by default). ``split="episode"`` is the comparison that says how much of
+the error comes from the held-out style being new: as many folds, but dealt by episode
+(:func:`outer_folds`), so every fold's model has seen every style; the per-group table then reads
+each style's errors with the style in training. The inner choices of either split stay grouped by
+style (:class:`predictor.training.OutcomePredictor` splits its training segments by their group).
 """
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -166,6 +174,31 @@ def with_weka_j48(detector_kinds: Sequence[str]) -> tuple[str, ...]:
     return tuple("j48" if kind == "tree" else kind for kind in kinds)
 
 
+SPLITS = ("group", "episode")
+"""How the outer folds split the segments (see the module docstring)."""
+
+
+def outer_folds(
+    segments: Sequence[SegmentRecord], n_splits: int, split: str = "group"
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The outer folds ``(train_idx, test_idx)``: grouped folds (:func:`group_folds`, one per group
+    up to ``n_splits``), or with ``split="episode"`` as many folds dealt by a hash of each episode id
+    (the same episodes land in the same fold whatever the order or the other datasets pooled)."""
+    if split not in SPLITS:
+        raise ValueError(f"split: must be one of {SPLITS}, got {split!r}")
+    folds = group_folds(np.array([s.group for s in segments], dtype=object), n_splits)
+    if split == "group":
+        return folds
+    k = len(folds)
+    fold_of = np.array(
+        [int.from_bytes(hashlib.sha256(s.episode_id.encode()).digest()[:8], "big") % k for s in segments]
+    )
+    sizes = np.bincount(fold_of, minlength=k)
+    if (sizes == 0).any():
+        raise ValueError(f"split by episode: {len(segments)} segments leave a fold of the {k} empty")
+    return [(np.flatnonzero(fold_of != f), np.flatnonzero(fold_of == f)) for f in range(k)]
+
+
 def _empty(name: str, segments: Sequence[SegmentRecord], folds) -> MethodResult:
     n = len(segments)
     fold = np.zeros(n, dtype=np.int64)
@@ -211,6 +244,7 @@ class Evaluation:
     n_folds: int
     groups: list[str]
     notes: list[str] = field(default_factory=list)
+    split: str = "group"
 
     def metrics(self) -> dict[str, dict]:
         return {name: metrics(result) for name, result in self.methods.items()}
@@ -223,11 +257,13 @@ def cross_validate(
     baselines: bool = True,
     progress: Callable[[str], None] | None = None,
     weka_j48: bool = False,
+    split: str = "group",
 ) -> Evaluation:
     """Grouped outer cross-validation of ``OutcomePredictor(**params)`` and (``baselines``) of the
     same predictor without the time prior, the no-HMM detectors, the prefix log-likelihood and the
     oracle on ``player_params``; ``weka_j48`` adds the same predictor with Weka's J48 as its tree
-    (:func:`with_weka_j48`, the paper's toolkit; needs the ``weka`` extra)."""
+    (:func:`with_weka_j48`, the paper's toolkit; needs the ``weka`` extra). ``split`` chooses the
+    outer folds (:func:`outer_folds`)."""
     params = dict(params or {})
     j48_params = (
         {**params, "detector_kinds": with_weka_j48(params.get("detector_kinds", DEFAULT_DETECTOR_KINDS))}
@@ -242,7 +278,7 @@ def cross_validate(
             f"grouped evaluation needs >= 3 groups (player styles) so that each training fold keeps 2, "
             f"got {sorted(set(groups.tolist()))}"
         )
-    folds = group_folds(groups, n_splits)
+    folds = outer_folds(segments, n_splits, split)
     names = ["hmm_detector"] + (["weka_j48"] if weka_j48 else [])
     names += ["no_time_prior", "no_hmm", "prefix_loglik", "oracle"] if baselines else []
     results = {name: _empty(name, segments, folds) for name in names}
@@ -297,4 +333,5 @@ def cross_validate(
         n_folds=len(folds),
         groups=sorted(set(groups.tolist())),
         notes=sorted(set(notes)),
+        split=split,
     )

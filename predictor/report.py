@@ -97,15 +97,22 @@ def by_failure_kind(all_metrics: dict[str, dict]) -> list[str]:
     )
 
 
-def by_held_out_group(all_metrics: dict[str, dict]) -> list[str]:
-    """Markdown lines of the per-group table: each held-out group's successes and failures, then each
-    method's false-alarm rate on those successes and recall of those failures (empty without groups)."""
+def by_held_out_group(all_metrics: dict[str, dict], split: str = "group") -> list[str]:
+    """Markdown lines of the per-group table: each group's successes and failures, then each method's
+    false-alarm rate on those successes and recall of those failures (empty without groups). With
+    ``split="group"`` each group was held out whole; with ``"episode"`` its other episodes trained the
+    models that scored it."""
+    held_out = split == "group"
     return _breakdown(
         all_metrics,
         "by_group",
-        "By held-out group",
+        "By held-out group" if held_out else "By group (every group in training)",
         "False alarms on the group's successes / recall of its failures, each method's model trained "
-        "without the group (the fold that holds it out).",
+        + (
+            "without the group (the fold that holds it out)."
+            if held_out
+            else "on the other folds' episodes, the group's among them."
+        ),
         ("group", "successes", "failures"),
         lambda row: [str(row["n_ok"]), str(row["n_failed"])],
         lambda g: f"{_pct(g.get('false_alarm_rate'))} / {_pct(g.get('failure_recall'))}",
@@ -170,7 +177,13 @@ def write_report(
         "",
         f"{len(segments)} segments ({len(segments) - n_fail} ok, {n_fail} failed), "
         f"{len(evaluation.groups)} groups ({', '.join(evaluation.groups)}), "
-        f"{evaluation.n_folds}-fold cross-validation grouped by player style (no group in both training and test).",
+        f"{evaluation.n_folds}-fold cross-validation "
+        + (
+            "grouped by player style (no group in both training and test)."
+            if evaluation.split == "group"
+            else "split by episode (every group in training and test; the inner choices grouped by "
+            "style): how the models do on styles they have seen, beside the grouped split's unseen ones."
+        ),
         "",
         "## Table I",
         "",
@@ -201,7 +214,7 @@ def write_report(
         "segment gets the full vote and the baseline cannot tell segments apart.",
         "",
         *by_failure_kind(all_metrics),
-        *by_held_out_group(all_metrics),
+        *by_held_out_group(all_metrics, evaluation.split),
         "## The model trained on all segments",
         "",
     ]

@@ -22,6 +22,7 @@ from pathlib import Path
 
 from predictor import OutcomePredictor, cross_validate, save_model, write_report
 from predictor.detectors import DEFAULT_DETECTOR_KINDS, DETECTOR_KINDS, check_detector_kinds
+from predictor.evaluation import SPLITS
 from predictor.segmentation import SegmentRecord
 from predictor.training import SELECTIONS
 from server.export import read_parquet_export
@@ -153,6 +154,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         baselines=not args.no_baselines,
         progress=log.info,
         weka_j48=args.weka_j48,
+        split=args.split,
     )
     full = OutcomePredictor(**params).fit(segments)
     out = args.out or Settings().data_dir / "reports" / f"{'+'.join(args.dataset)}-{args.phase}"
@@ -181,6 +183,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--out", type=Path, help="report directory (default: <data dir>/reports/<dataset>-<phase>)"
     )
     evaluate.add_argument("--folds", type=int, default=5, help="outer grouped folds (default 5)")
+    evaluate.add_argument(
+        "--split",
+        choices=SPLITS,
+        default=SPLITS[0],
+        help="outer folds: hold each player style out whole (default), or deal the episodes into as many "
+        "folds so every fold's model has seen every style (how much of the error is the unseen style)",
+    )
     evaluate.add_argument("--no-baselines", action="store_true", help="evaluate the HMM detector only")
     evaluate.add_argument(
         "--weka-j48",

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from conftest import SMALL_PARAMS
 
 from predictor.baselines import OracleBaseline
-from predictor.evaluation import PAPER_TABLE_I, MethodResult, cross_validate, metrics
+from predictor.evaluation import PAPER_TABLE_I, MethodResult, cross_validate, metrics, outer_folds
 from predictor.report import table_i, write_report
 from predictor.segmentation import SegmentRecord
 from predictor.training import OutcomePredictor
@@ -161,6 +163,39 @@ def test_cross_validation_and_report(flip_segments, tmp_path):
         assert (tmp_path / "report" / name).stat().st_size > 1000, name
 
 
+def test_the_episode_split_puts_every_style_in_training(flip_segments, tmp_path):
+    folds = outer_folds(flip_segments, 3, "episode")
+    assert len(folds) == len(outer_folds(flip_segments, 3)) == 3
+    groups = np.array([s.group for s in flip_segments])
+    ids = np.array([s.episode_id for s in flip_segments])
+    for train, test in folds:
+        assert sorted(np.concatenate([train, test]).tolist()) == list(range(len(flip_segments)))
+        assert not set(ids[train]) & set(ids[test])
+        assert set(groups[test]) == set(groups[train]) == set(groups.tolist())
+    # dealt by episode id: the same episodes share a fold whatever the order of the segments
+    backwards = outer_folds(flip_segments[::-1], 3, "episode")
+    assert sorted(sorted(ids[test]) for _, test in folds) == sorted(
+        sorted(ids[::-1][test]) for _, test in backwards
+    )
+    with pytest.raises(ValueError, match="split: must be one of"):
+        outer_folds(flip_segments, 3, "frame")
+    # three groups, two episodes: a fold of the three gets none
+    few = [dataclasses.replace(flip_segments[i // 2], group=g) for i, g in enumerate("abc")]
+    with pytest.raises(ValueError, match="3 segments leave a fold of the 3 empty"):
+        outer_folds(few, 3, "episode")
+
+    ev = cross_validate(flip_segments, FAST, n_splits=3, baselines=False, split="episode")
+    main = ev.methods["hmm_detector"]
+    for k, (_, test) in enumerate(folds):
+        assert (main.fold[test] == k).all()
+    by_group = ev.metrics()["hmm_detector"]["by_group"]
+    assert sorted(by_group) == sorted(set(groups.tolist()))
+    full = OutcomePredictor(**FAST).fit(flip_segments)
+    text = write_report(ev, flip_segments, full, tmp_path / "report", "synthetic").read_text()
+    assert "3-fold cross-validation split by episode" in text
+    assert "## By group (every group in training)" in text and "By held-out group" not in text
+
+
 def test_evaluation_needs_three_groups(flip_segments):
     two = [s for s in flip_segments if s.group != "style0"]
     with pytest.raises(ValueError, match=">= 3 groups"):
@@ -183,13 +218,14 @@ def test_cli_train_and_evaluate_on_a_store(flip_episodes, tmp_path, capsys):
     assert main(["evaluate", *common, "--out", str(report), "--folds", "3", "--no-baselines"]) == 0
     out = capsys.readouterr().out
     assert "paper [[20, 6], [7, 12]]" in out and (report / "report.md").is_file()
+    with pytest.raises(SystemExit):
+        main(["evaluate", *common, "--split", "frame"])
+    assert "invalid choice: 'frame'" in capsys.readouterr().err
     assert main(["train", "--dataset", "nothing", "--store", url, "--out", str(model)]) == 1
     assert "no complete episodes" in capsys.readouterr().err
 
 
 def test_cli_pools_the_episodes_of_several_datasets(flip_episodes, tmp_path, capsys):
-    import dataclasses
-
     from predictor.persistence import load_model_card
     from server.cli import main
     from server.export import export_parquet
