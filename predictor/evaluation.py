@@ -18,8 +18,8 @@ segment (the ROC curve sweeps the threshold over it). Metrics (failure is the po
 * per held-out group (player style): its successes' false-alarm rate and its failures' recall, which
   show whether the errors come from one style unlike those the fold's model learnt from.
 
-The folds hold each group out whole (``split="group"``, the setting of the paper's players and of every
-figure this project reports by default). ``split="episode"`` is the comparison that says how much of
+The folds hold each group out whole (``split="group"``, the default, and the split the predictor's
+goals are measured on). ``split="episode"`` is the comparison that says how much of
 the error comes from the held-out style being new: as many folds, but dealt by episode
 (:func:`outer_folds`), so every fold's model has seen every style; the per-group table then reads
 each style's errors with the style in training. The inner choices of either split stay grouped by
