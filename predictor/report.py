@@ -97,7 +97,7 @@ def by_failure_kind(all_metrics: dict[str, dict]) -> list[str]:
     )
 
 
-def by_held_out_group(all_metrics: dict[str, dict], split: str = "group") -> list[str]:
+def by_group(all_metrics: dict[str, dict], split: str = "group") -> list[str]:
     """Markdown lines of the per-group table: each group's successes and failures, then each method's
     false-alarm rate on those successes and recall of those failures (empty without groups). With
     ``split="group"`` each group was held out whole; with ``"episode"`` its other episodes trained the
@@ -214,7 +214,7 @@ def write_report(
         "segment gets the full vote and the baseline cannot tell segments apart.",
         "",
         *by_failure_kind(all_metrics),
-        *by_held_out_group(all_metrics, evaluation.split),
+        *by_group(all_metrics, evaluation.split),
         "## The model trained on all segments",
         "",
     ]

@@ -182,7 +182,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     evaluate.add_argument(
         "--out", type=Path, help="report directory (default: <data dir>/reports/<dataset>-<phase>)"
     )
-    evaluate.add_argument("--folds", type=int, default=5, help="outer grouped folds (default 5)")
+    evaluate.add_argument(
+        "--folds", type=int, default=5, help="outer folds, at most one per group (default 5)"
+    )
     evaluate.add_argument(
         "--split",
         choices=SPLITS,
