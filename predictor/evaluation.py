@@ -19,10 +19,10 @@ segment (the ROC curve sweeps the threshold over it). Metrics (failure is the po
   show whether the errors come from one style unlike those the fold's model learnt from.
 
 The folds hold each group out whole (``split="group"``, the default, and the split the predictor's
-goals are measured on). ``split="episode"`` is the comparison that says how much of
-the error comes from the held-out style being new: as many folds, but dealt by episode
-(:func:`outer_folds`), so every fold's model has seen every style; the per-group table then reads
-each style's errors with the style in training. The inner choices of either split stay grouped by
+goals are measured on). ``split="episode"`` is the comparison that says how much of the error
+comes from the held-out style being new: as many folds, but dealt by episode and stratified by
+style and outcome (:func:`outer_folds`), so every fold's model has seen every style; the per-group
+table then reads each style's errors with the style in training. The inner choices of either split stay grouped by
 style (:class:`predictor.training.OutcomePredictor` splits its training segments by their group).
 """
 
@@ -182,21 +182,35 @@ def outer_folds(
     segments: Sequence[SegmentRecord], n_splits: int, split: str = "group"
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """The outer folds ``(train_idx, test_idx)``: grouped folds (:func:`group_folds`, one per group
-    up to ``n_splits``), or with ``split="episode"`` as many folds dealt by a hash of each episode id
-    (the same episodes land in the same fold whatever the order or the other datasets pooled)."""
+    up to ``n_splits``), or with ``split="episode"`` as many folds of whole episodes, stratified by
+    group and outcome (:func:`_episode_fold_of`), so that every group with at least as many
+    successes (or failures) as folds has some in every fold's test part and in its training part."""
     if split not in SPLITS:
         raise ValueError(f"split: must be one of {SPLITS}, got {split!r}")
     folds = group_folds(np.array([s.group for s in segments], dtype=object), n_splits)
     if split == "group":
         return folds
     k = len(folds)
-    fold_of = np.array(
-        [int.from_bytes(hashlib.sha256(s.episode_id.encode()).digest()[:8], "big") % k for s in segments]
-    )
+    fold_of = _episode_fold_of(segments, k)
     sizes = np.bincount(fold_of, minlength=k)
     if (sizes == 0).any():
         raise ValueError(f"split by episode: {len(segments)} segments leave a fold of the {k} empty")
     return [(np.flatnonzero(fold_of != f), np.flatnonzero(fold_of == f)) for f in range(k)]
+
+
+def _episode_fold_of(segments: Sequence[SegmentRecord], k: int) -> np.ndarray:
+    """The fold (0..k-1) of each segment, shape (n,): its episode's. The episodes are ordered by
+    stratum (group, failed) and within it by a hash of their id, and dealt round-robin, so each
+    stratum is spread evenly over the folds and the fold sizes stay within one episode of each
+    other. The order of ``segments`` changes nothing (an episode whose segments disagree on the
+    stratum takes the smallest)."""
+    stratum: dict[str, tuple[str, bool]] = {}
+    for s in segments:
+        key = (s.group, s.failed)
+        stratum[s.episode_id] = min(stratum.get(s.episode_id, key), key)
+    order = sorted(stratum, key=lambda e: (stratum[e], hashlib.sha256(e.encode()).digest()))
+    fold_of_episode = {episode_id: i % k for i, episode_id in enumerate(order)}
+    return np.array([fold_of_episode[s.episode_id] for s in segments], dtype=np.int64)
 
 
 def _empty(name: str, segments: Sequence[SegmentRecord], folds) -> MethodResult:

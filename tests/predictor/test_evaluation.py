@@ -172,6 +172,17 @@ def test_the_episode_split_puts_every_style_in_training(flip_segments, tmp_path)
         assert sorted(np.concatenate([train, test]).tolist()) == list(range(len(flip_segments)))
         assert not set(ids[train]) & set(ids[test])
         assert set(groups[test]) == set(groups[train]) == set(groups.tolist())
+    # stratified by style and outcome, whatever the episode ids: each stratum's episodes are spread
+    # evenly (within one) over the folds
+    for trial in range(20):
+        renamed = [dataclasses.replace(s, episode_id=f"{trial}-{s.episode_id}") for s in flip_segments]
+        test_of = np.zeros(len(renamed), dtype=np.int64)
+        for k, (_, test) in enumerate(outer_folds(renamed, 3, "episode")):
+            test_of[test] = k
+        for key in {(s.group, s.failed) for s in renamed}:
+            in_stratum = [i for i, s in enumerate(renamed) if (s.group, s.failed) == key]
+            counts = np.bincount(test_of[in_stratum], minlength=3)
+            assert counts.max() - counts.min() <= 1, (trial, key, counts)
     # dealt by episode id: the same episodes share a fold whatever the order of the segments
     backwards = outer_folds(flip_segments[::-1], 3, "episode")
     assert sorted(sorted(ids[test]) for _, test in folds) == sorted(
