@@ -17,6 +17,7 @@ parameters an oracle may read.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,7 @@ from sim.episode import (
     Phase,
     PhaseResult,
     frames_to_table,
+    new_episode_id,
 )
 
 # Key poses (x, y, z m; ax, ay, az rad) at the boundaries of the five sub-motions.
@@ -129,8 +131,10 @@ def make_episode(
     tempo: float = 1.0,
     dataset: str = "synthetic",
     lead_in_frames: int = 12,
+    episode_id: str | None = None,
 ) -> SyntheticEpisode:
-    """One synthetic episode (see the module docstring); ``failed`` plants an early deviation."""
+    """One synthetic episode (see the module docstring); ``failed`` plants an early deviation.
+    ``episode_id`` names it (a fresh UUID when None)."""
     phase = Phase(phase)
     jitter = rng.lognormal(0.0, 0.15, size=5)
     durations = np.array(_MEAN_DURATIONS_S) * tempo * jitter
@@ -174,6 +178,7 @@ def make_episode(
         events.insert(2, Event(_FAILURE_EVENT[phase], mark / rate_hz, mark, {"synthetic": True}))
     result = PhaseResult(phase, Outcome.FAILED if failed else Outcome.OK, _FAILURE[phase] if failed else None)
     meta = EpisodeMeta(
+        episode_id=episode_id or new_episode_id(),
         player=f"scripted-{style}",
         device="scripted",
         seed=int(rng.integers(0, 2**31)),
@@ -195,7 +200,8 @@ def make_dataset(
     dataset: str = "synthetic",
 ) -> list[SyntheticEpisode]:
     """``n_ok`` successful and ``n_failed`` failed episodes spread over ``n_styles`` player styles
-    (each style with its own tempo), reproducible from ``seed``."""
+    (each style with its own tempo), reproducible from ``seed``, their ids included (a hash of the
+    arguments and the episode's index, so sets made with other arguments do not share ids)."""
     if n_styles < 1:
         raise ValueError(f"n_styles: must be >= 1, got {n_styles}")
     rng = np.random.default_rng(seed)
@@ -204,8 +210,17 @@ def make_dataset(
     episodes = []
     for i, failed in enumerate(labels):
         style = i % n_styles
+        key = f"{Phase(phase).value}/{dataset}/{seed}/{n_ok}/{n_failed}/{n_styles}/{i}"
         episodes.append(
-            make_episode(phase, failed, f"style{style}", rng, tempo=float(tempos[style]), dataset=dataset)
+            make_episode(
+                phase,
+                failed,
+                f"style{style}",
+                rng,
+                tempo=float(tempos[style]),
+                dataset=dataset,
+                episode_id=hashlib.sha256(key.encode()).hexdigest()[:32],
+            )
         )
     return episodes
 
