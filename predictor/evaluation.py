@@ -251,7 +251,8 @@ def _record_fold(result: MethodResult, model, test: np.ndarray, test_segs: Seque
 
 @dataclass
 class Evaluation:
-    """The outer cross-validation of the predictor and its baselines (``methods`` by name)."""
+    """The outer cross-validation of the predictor and its baselines (``methods`` by name);
+    ``split`` and ``train_on`` as :func:`cross_validate` was given them."""
 
     phase: str
     methods: dict[str, MethodResult]
@@ -259,6 +260,7 @@ class Evaluation:
     groups: list[str]
     notes: list[str] = field(default_factory=list)
     split: str = "group"
+    train_on: tuple[str, ...] = ()
 
     def metrics(self) -> dict[str, dict]:
         return {name: metrics(result) for name, result in self.methods.items()}
@@ -272,12 +274,19 @@ def cross_validate(
     progress: Callable[[str], None] | None = None,
     weka_j48: bool = False,
     split: str = "group",
+    train_on: Sequence[str] = (),
 ) -> Evaluation:
     """Grouped outer cross-validation of ``OutcomePredictor(**params)`` and (``baselines``) of the
     same predictor without the time prior, the no-HMM detectors, the prefix log-likelihood and the
     oracle on ``player_params``; ``weka_j48`` adds the same predictor with Weka's J48 as its tree
     (:func:`with_weka_j48`, the paper's toolkit; needs the ``weka`` extra). ``split`` chooses the
-    outer folds (:func:`outer_folds`)."""
+    outer folds (:func:`outer_folds`).
+
+    ``train_on`` (dataset names; empty: all) trains every fold's methods on its training part's
+    segments of those datasets only, while its test part keeps every dataset's: the folds and test
+    segments are those of the run without it, so the two runs compare what the other datasets add
+    (a learning curve), or how models trained on some datasets (generated ones) do on others (the
+    players' contributions)."""
     params = dict(params or {})
     j48_params = (
         {**params, "detector_kinds": with_weka_j48(params.get("detector_kinds", DEFAULT_DETECTOR_KINDS))}
@@ -293,6 +302,22 @@ def cross_validate(
             f"got {sorted(set(groups.tolist()))}"
         )
     folds = outer_folds(segments, n_splits, split)
+    train_on = tuple(train_on)
+    if train_on:
+        datasets = np.array([s.dataset for s in segments], dtype=object)
+        missing = sorted(set(train_on) - set(datasets.tolist()))
+        if missing:
+            raise ValueError(
+                f"train_on: no segments of dataset(s) {missing}; the segments' are {sorted(set(datasets))}"
+            )
+        kept = np.isin(datasets, train_on)
+        folds = [(train[kept[train]], test) for train, test in folds]
+        for k, (train, _) in enumerate(folds):
+            if len(set(groups[train].tolist())) < 2:
+                raise ValueError(
+                    f"train_on {list(train_on)}: fold {k + 1}'s training part holds "
+                    f"{len(set(groups[train].tolist()))} group(s) of those datasets; its inner choices need 2"
+                )
     names = ["hmm_detector"] + (["weka_j48"] if weka_j48 else [])
     names += ["no_time_prior", "no_hmm", "prefix_loglik", "oracle"] if baselines else []
     results = {name: _empty(name, segments, folds) for name in names}
@@ -348,4 +373,5 @@ def cross_validate(
         groups=sorted(set(groups.tolist())),
         notes=sorted(set(notes)),
         split=split,
+        train_on=train_on,
     )

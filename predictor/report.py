@@ -129,7 +129,7 @@ def write_report(
 ) -> Path:
     """Write ``report.md``, ``metrics.json`` and the PNGs to ``out_dir``; returns the Markdown path.
 
-    ``full_model`` (fitted on all ``segments``) draws Fig. 4 in feature ``dimension`` (5 = az, the
+    ``full_model`` (fitted on all ``segments``, or all of the datasets ``evaluation.train_on``) draws Fig. 4 in feature ``dimension`` (5 = az, the
     paper's); None picks the best feature of the most separable state.
     """
     out_dir = Path(out_dir)
@@ -183,6 +183,13 @@ def write_report(
             if evaluation.split == "group"
             else "split by episode (every group in training and test; the inner choices grouped by "
             "style): how the models do on styles they have seen, beside the grouped split's unseen ones."
+        )
+        + (
+            f" Every fold's models are trained on its training part's segments of "
+            f"{', '.join(f'`{name}`' for name in evaluation.train_on)} only; its test part holds every "
+            "dataset's."
+            if evaluation.train_on
+            else ""
         ),
         "",
         "## Table I",
@@ -215,7 +222,8 @@ def write_report(
         "",
         *by_failure_kind(all_metrics),
         *by_group(all_metrics, evaluation.split),
-        "## The model trained on all segments",
+        "## The model trained on all segments"
+        + (f" of {', '.join(f'`{name}`' for name in evaluation.train_on)}" if evaluation.train_on else ""),
         "",
     ]
     if full_model.hmm_ is not None:

@@ -51,7 +51,8 @@ class SegmentRecord:
     ``pos`` ``(n, 3)`` m and ``euler`` ``(n, 3)`` rad (unwrapped) at ``rate_hz``; ``failed`` is the
     label; ``failure_frame`` is the frame of the failure event relative to ``start_frame`` (it may
     lie after the segment's end; None for successes); ``group`` is the cross-validation group
-    (player style or player), never shared between training and test folds.
+    (player style or player), never shared between training and test folds; ``dataset`` the
+    dataset its episode was recorded for.
     """
 
     episode_id: str
@@ -65,6 +66,7 @@ class SegmentRecord:
     start_frame: int
     failure_frame: int | None
     player_params: Mapping[str, Any] = field(default_factory=dict)
+    dataset: str = ""
 
     @property
     def n_frames(self) -> int:
@@ -157,6 +159,7 @@ def extract_segments(
                 start_frame=seg.start_frame,
                 failure_frame=failure_frame,
                 player_params=dict(meta.player_params),
+                dataset=meta.dataset,
             )
         )
     return records

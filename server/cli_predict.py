@@ -145,6 +145,9 @@ def run_train(args: argparse.Namespace) -> int:
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
+    unknown = sorted(set(args.train_on) - set(args.dataset))
+    if unknown:
+        raise ValueError(f"--train-on: {unknown} not among the --dataset names {list(args.dataset)}")
     segments = load_segments(args)
     params = _params(args)
     evaluation = cross_validate(
@@ -155,8 +158,10 @@ def run_evaluate(args: argparse.Namespace) -> int:
         progress=log.info,
         weka_j48=args.weka_j48,
         split=args.split,
+        train_on=args.train_on,
     )
-    full = OutcomePredictor(**params).fit(segments)
+    training = [s for s in segments if s.dataset in args.train_on] if args.train_on else segments
+    full = OutcomePredictor(**params).fit(training)
     out = args.out or Settings().data_dir / "reports" / f"{'+'.join(args.dataset)}-{args.phase}"
     path = write_report(evaluation, segments, full, Path(out), ",".join(args.dataset), args.dimension)
     m = evaluation.metrics()["hmm_detector"]
@@ -191,6 +196,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         default=SPLITS[0],
         help="outer folds: hold each player style out whole (default), or deal the episodes into as many "
         "folds so every fold's model has seen every style (how much of the error is the unseen style)",
+    )
+    evaluate.add_argument(
+        "--train-on",
+        type=_dataset_names,
+        default=(),
+        help="train every fold on its training segments of these of the --dataset names only; the test "
+        "folds keep every dataset's (what the others add, or how a model of generated sets does on players')",
     )
     evaluate.add_argument("--no-baselines", action="store_true", help="evaluate the HMM detector only")
     evaluate.add_argument(

@@ -207,6 +207,34 @@ def test_the_episode_split_puts_every_style_in_training(flip_segments, tmp_path)
     assert "## By group (every group in training)" in text and "By held-out group" not in text
 
 
+def test_train_on_keeps_the_test_folds_and_trains_on_the_named_datasets(flip_segments, tmp_path):
+    # every other episode relabelled "more": the same styles, another dataset
+    pooled = [dataclasses.replace(s, dataset="more") if i % 2 else s for i, s in enumerate(flip_segments)]
+    assert {s.dataset for s in flip_segments} == {"synthetic"}
+    ev = cross_validate(pooled, FAST, n_splits=3, baselines=False, train_on=("synthetic",))
+    assert ev.train_on == ("synthetic",)
+    main = ev.methods["hmm_detector"]
+    for k, (train, test) in enumerate(outer_folds(pooled, 3)):
+        assert (main.fold[test] == k).all()
+        # the fold's model: its training part's "synthetic" segments only; it scores "more" too
+        model = OutcomePredictor(**FAST).fit([pooled[i] for i in train if pooled[i].dataset == "synthetic"])
+        assert model.threshold_ == main.thresholds[k]
+        for i in test[:4]:
+            np.testing.assert_array_equal(main.scores[i], model.score(pooled[i]))
+    assert {pooled[i].dataset for i in range(len(pooled)) if main.scores[i].size} == {"synthetic", "more"}
+    full = OutcomePredictor(**FAST).fit([s for s in pooled if s.dataset == "synthetic"])
+    text = write_report(ev, pooled, full, tmp_path / "report", "synthetic,more").read_text()
+    assert "trained on its training part's segments of `synthetic` only" in text
+    assert "## The model trained on all segments of `synthetic`" in text
+
+    with pytest.raises(ValueError, match=r"no segments of dataset\(s\) \['other'\]"):
+        cross_validate(pooled, FAST, n_splits=3, baselines=False, train_on=("other",))
+    # a dataset of one style cannot train the inner choices of any fold
+    one_style = [dataclasses.replace(s, dataset="one") if s.group == "style0" else s for s in pooled]
+    with pytest.raises(ValueError, match=r"fold 1's training part holds [01] group"):
+        cross_validate(one_style, FAST, n_splits=3, baselines=False, train_on=("one",))
+
+
 def test_evaluation_needs_three_groups(flip_segments):
     two = [s for s in flip_segments if s.group != "style0"]
     with pytest.raises(ValueError, match=">= 3 groups"):
@@ -234,6 +262,8 @@ def test_cli_train_and_evaluate_on_a_store(flip_episodes, tmp_path, capsys):
     assert "invalid choice: 'frame'" in capsys.readouterr().err
     assert main(["train", "--dataset", "nothing", "--store", url, "--out", str(model)]) == 1
     assert "no complete episodes" in capsys.readouterr().err
+    assert main(["evaluate", *common, "--train-on", "other", "--out", str(report)]) == 1
+    assert "--train-on: ['other'] not among the --dataset names ['synthetic']" in capsys.readouterr().err
 
 
 def test_cli_pools_the_episodes_of_several_datasets(flip_episodes, tmp_path, capsys):
