@@ -22,8 +22,9 @@ The folds hold each group out whole (``split="group"``, the default, and the spl
 goals are measured on). ``split="episode"`` is the comparison that says how much of the error
 comes from the held-out style being new: as many folds, but dealt by episode and stratified by
 style and outcome (:func:`outer_folds`), so every fold's model has seen every style; the per-group
-table then reads each style's errors with the style in training. The inner choices of either split stay grouped by
-style (:class:`predictor.training.OutcomePredictor` splits its training segments by their group).
+table then reads each style's errors with the style in training. The inner choices of either split
+stay grouped by style (:class:`predictor.training.OutcomePredictor` splits its training segments by
+their group).
 """
 
 from __future__ import annotations
@@ -313,10 +314,11 @@ def cross_validate(
         kept = np.isin(datasets, train_on)
         folds = [(train[kept[train]], test) for train, test in folds]
         for k, (train, _) in enumerate(folds):
-            if len(set(groups[train].tolist())) < 2:
+            n_groups = len(set(groups[train].tolist()))
+            if n_groups < 2:
                 raise ValueError(
                     f"train_on {list(train_on)}: fold {k + 1}'s training part holds "
-                    f"{len(set(groups[train].tolist()))} group(s) of those datasets; its inner choices need 2"
+                    f"{n_groups} group(s) of those datasets; its inner choices need 2"
                 )
     names = ["hmm_detector"] + (["weka_j48"] if weka_j48 else [])
     names += ["no_time_prior", "no_hmm", "prefix_loglik", "oracle"] if baselines else []

@@ -129,8 +129,9 @@ def write_report(
 ) -> Path:
     """Write ``report.md``, ``metrics.json`` and the PNGs to ``out_dir``; returns the Markdown path.
 
-    ``full_model`` (fitted on all ``segments``, or all of the datasets ``evaluation.train_on``) draws Fig. 4 in feature ``dimension`` (5 = az, the
-    paper's); None picks the best feature of the most separable state.
+    ``full_model`` (fitted on all ``segments``, or on all of those of the datasets
+    ``evaluation.train_on``) draws Fig. 4 in feature ``dimension`` (5 = az, the paper's); None picks
+    the best feature of the most separable state.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -172,6 +173,7 @@ def write_report(
     figures.append("fig5_trajectory.png")
 
     n_fail = int(sum(s.failed for s in segments))
+    trained_on = ", ".join(f"`{name}`" for name in evaluation.train_on)
     lines = [
         f"# Task outcome prediction: {evaluation.phase} on dataset `{dataset}`",
         "",
@@ -185,9 +187,8 @@ def write_report(
             "style): how the models do on styles they have seen, beside the grouped split's unseen ones."
         )
         + (
-            f" Every fold's models are trained on its training part's segments of "
-            f"{', '.join(f'`{name}`' for name in evaluation.train_on)} only; its test part holds every "
-            "dataset's."
+            f" Every fold's models are trained on its training part's segments of {trained_on} only; "
+            "its test part holds every dataset's."
             if evaluation.train_on
             else ""
         ),
@@ -222,8 +223,7 @@ def write_report(
         "",
         *by_failure_kind(all_metrics),
         *by_group(all_metrics, evaluation.split),
-        "## The model trained on all segments"
-        + (f" of {', '.join(f'`{name}`' for name in evaluation.train_on)}" if evaluation.train_on else ""),
+        "## The model trained on all segments" + (f" of {trained_on}" if evaluation.train_on else ""),
         "",
     ]
     if full_model.hmm_ is not None:
