@@ -26,8 +26,9 @@ DEFAULT_MODEL_COMMANDS = {
     "pour": (
         "pancake generate --phase pour --seed 1 --dataset pour-large --episodes 320 --workers 2",
         "pancake generate --phase pour --seed 2 --dataset pour-seed2 --episodes 320 --workers 2",
-        "pancake train --dataset pour-large,pour-seed2 --phase pour --frame-stride 2 --selection auc "
-        "--elapsed-time --out predictor/models/pour.npz",
+        "pancake generate --phase pour --seed 3 --dataset pour-seed3 --episodes 320 --workers 2",
+        "pancake train --dataset pour-large,pour-seed2,pour-seed3 --phase pour --frame-stride 2 "
+        "--selection auc --elapsed-time --out predictor/models/pour.npz",
     ),
     "flip": (
         "pancake generate --phase flip --seed 4 --dataset flip-960 --episodes 960 --workers 2",
@@ -39,9 +40,10 @@ repository root). The pour's model ranks its states by inner-CV AUC and has the 
 (:class:`predictor.training.OutcomePredictor`'s ``selection`` and ``elapsed_time``): on the pour set's
 grouped cross-validation both did better than the defaults, on the flip set's they did not. Both learn from
 more episodes than one 320-episode set holds, which did better in grouped cross-validation: the
-pour's from two such sets pooled (about half an hour each to generate with two workers), the flip's from 960
-episodes (a flip episode costs a tenth of a pour's). On the 960 flips Weka's J48 no longer beats the
-scikit-learn tree, as it did on 320-episode sets."""
+pour's from three such sets pooled (about half an hour each to generate with two workers; the third took
+the held-out styles' false alarms from 25 % to 18 %), the flip's from 960 episodes (a flip episode costs a
+tenth of a pour's). On the 960 flips Weka's J48 no longer beats the scikit-learn tree, as it did on
+320-episode sets."""
 
 ALERTING_FLIP = ("clumsy", 644602188)
 """``(style, seed)`` of a scripted flip that fails and that the default flip model alerts on before the
