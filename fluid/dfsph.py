@@ -56,7 +56,7 @@ import numpy as np
 import taichi as ti
 
 from . import stages
-from .forces import colour_gradient, forces_at, viscosity_reaction, wall_fraction
+from .forces import add_body_reaction, colour_gradient, forces_at, wall_fraction
 from .kernels import (
     lattice_offsets,
     poly6,
@@ -220,10 +220,7 @@ def _kick(st: ti.template(), i: ti.i32, dt: ti.f32, wscale: ti.f32):
             r = xi - st.bx[b]
             a = -st.bpsi[b] * ki * _grad(st, r, h)
             dv += a
-            body = st.bbody[b]
-            f_body = -wscale * st.mass * dt * a
-            st.body_force[body] += f_body
-            st.body_torque[body] += (st.bx[b] - st.body_cur[body]).cross(f_body)
+            add_body_reaction(st, b, -wscale * st.mass * dt * a)
         dv -= ki * st.gwall[i]
     v = st.v[i] + dt * dv
     if st.gwall_rate[i].norm_sqr() > 0.0:
@@ -368,19 +365,12 @@ class DFSPHSolver(WCSPHSolver):
             st.vstar[i] = st.v[i]
             st.vvis[i] = st.v[i]
 
-    @ti.kernel
-    def _finish_dfsph(self, n: ti.i32, dt: ti.f32, weight: ti.f32) -> ti.f32:
-        """Take the viscosity solve's velocity (its reaction to the bodies), integrate."""
-        st = self.st
-        compression = 0.0  # summed per thread (stages.integrate)
-        ti.loop_config(serialize=st.serial)
-        for i in range(n):
-            vi = st.vvis[i]
-            if st.bnbc[i] > 0:
-                viscosity_reaction(st, i, vi, weight)
-            st.v[i] = vi
-            compression += stages.integrate(st, i, dt, ti.Vector([0.0, 0.0, 0.0]), st.rho[i])
-        return stages.finish_substep(st, n, compression)
+    @ti.func
+    def _final_acceleration(self, i: ti.i32, vi: vec3, dt: ti.f32) -> vec3:
+        """Take the viscosity solve's velocity exactly (both solves' corrections are velocity
+        updates); nothing is left to accelerate."""
+        self.st.v[i] = vi
+        return ti.Vector([0.0, 0.0, 0.0])
 
     def _solve(
         self, err: float, n: int, dt: float, wscale: float, relax: float, tol: float, density: bool
@@ -411,4 +401,4 @@ class DFSPHSolver(WCSPHSolver):
         self._viscous_start(n, dt)
         self.viscosity.solve(n, dt)
         self.last_iterations += it
-        return self._finish_dfsph(n, dt, weight)
+        return self._finish(n, 0, dt, weight)

@@ -176,9 +176,7 @@ def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight
         if ti.static(with_pressure):
             ap = -st.bpsi[b] * dpi * pressure_grad(st, r, rl)
             a_pres += ap
-            f_body = -weight * m * ap
-            st.body_force[body] += f_body
-            st.body_torque[body] += (st.bx[b] - st.body_cur[body]).cross(f_body)
+            add_body_reaction(st, b, -weight * m * ap)
     for w in range(st.meta[0]):
         for f in range(6):
             d, nrm, act = box_face(xi, st.box_lo[w], st.box_hi[w], st.box_kind[w], f)
@@ -196,6 +194,15 @@ def forces_at(st: ti.template(), i: ti.i32, with_pressure: ti.template(), weight
 
 
 @ti.func
+def add_body_reaction(st: ti.template(), b: ti.i32, f_body: vec3):
+    """Add the force f_body [N] the fluid exerts at boundary particle b to its body's force and to its
+    torque about the body's origin (``body_cur``), the sums :class:`fluid.state.FluidState` hands back."""
+    body = st.bbody[b]
+    st.body_force[body] += f_body
+    st.body_torque[body] += (st.bx[b] - st.body_cur[body]).cross(f_body)
+
+
+@ti.func
 def viscosity_reaction(st: ti.template(), i: ti.i32, vi: vec3, weight: ti.f32):
     """Viscous force of particle i (velocity vi after the implicit step) on the bodies it touches:
     the opposite of ``m_i mu/rho_i V_b lap W_ib (u_b - u_i)`` (eq. 6; Akinci et al. 2012, eq. 11)."""
@@ -205,11 +212,9 @@ def viscosity_reaction(st: ti.template(), i: ti.i32, vi: vec3, weight: ti.f32):
     for k in range(st.bnbc[i]):
         b = st.bnbl[i, k]
         r = xi - st.bx[b]
-        body = st.bbody[b]
         vol_b = st.bpsi[b] / st.rho0
-        f_body = -weight * c * st.body_friction[body] * vol_b * visc_lap(r.norm(), h) * (st.bv[b] - vi)
-        st.body_force[body] += f_body
-        st.body_torque[body] += (st.bx[b] - st.body_cur[body]).cross(f_body)
+        friction = st.body_friction[st.bbody[b]]
+        add_body_reaction(st, b, -weight * c * friction * vol_b * visc_lap(r.norm(), h) * (st.bv[b] - vi))
 
 
 @ti.func
@@ -248,10 +253,7 @@ def pcisph_pressure_at(
         ab = -st.bpsi[b] * (pi_ + pb) * inv * poly6_grad(r, r.dot(r), h)
         a += ab
         if ti.static(react):
-            body = st.bbody[b]
-            f_body = -weight * st.mass * ab
-            st.body_force[body] += f_body
-            st.body_torque[body] += (st.bx[b] - st.body_cur[body]).cross(f_body)
+            add_body_reaction(st, b, -weight * st.mass * ab)
     for w in range(st.meta[0]):
         for f in range(6):
             d, nrm, act = box_face(xi, st.box_lo[w], st.box_hi[w], st.box_kind[w], f)

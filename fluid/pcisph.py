@@ -19,8 +19,8 @@ import numpy as np
 import taichi as ti
 
 from . import stages
-from .forces import density_at, pcisph_diagonal, pcisph_pressure_at, viscosity_reaction
-from .kernels import lattice_offsets, poly6_grad, poly6_grad_np
+from .forces import add_body_reaction, density_at, pcisph_diagonal, pcisph_pressure_at, viscosity_reaction
+from .kernels import lattice_offsets, poly6_grad, poly6_grad_np, vec3
 from .state import FluidState
 from .wcsph import WCSPHSolver
 
@@ -136,18 +136,11 @@ class PCISPHSolver(WCSPHSolver):
             st.vstar[i] = vs
             st.vvis[i] = vs
 
-    @ti.kernel
-    def _finish_pcisph(self, n: ti.i32, par: ti.i32, dt: ti.f32, weight: ti.f32) -> ti.f32:
-        st = self.st
-        compression = 0.0  # summed per thread (stages.integrate)
-        ti.loop_config(serialize=st.serial)
-        for i in range(n):
-            vi = st.vvis[i]
-            if st.bnbc[i] > 0:
-                viscosity_reaction(st, i, vi, weight)
-                self._boundary_reaction(i, par, weight)
-            compression += stages.integrate(st, i, dt, (vi - st.v[i]) / dt, st.rho[i])
-        return stages.finish_substep(st, n, compression)
+    @ti.func
+    def _body_reactions(self, i: ti.i32, vi: vec3, par: ti.i32, weight: ti.f32):
+        """The viscous drag and the reaction of the last iteration's boundary pressure force."""
+        viscosity_reaction(self.st, i, vi, weight)
+        self._boundary_reaction(i, par, weight)
 
     @ti.func
     def _boundary_reaction(self, i: ti.i32, par: ti.i32, weight: ti.f32):
@@ -159,10 +152,7 @@ class PCISPHSolver(WCSPHSolver):
             b = st.bnbl[i, k]
             r = xi - st.bx[b]
             ab = -st.bpsi[b] * (st.p[i] + st.pbar[i]) * inv * poly6_grad(r, r.dot(r), st.h)
-            body = st.bbody[b]
-            f_body = -weight * st.mass * ab
-            st.body_force[body] += f_body
-            st.body_torque[body] += (st.bx[b] - st.body_cur[body]).cross(f_body)
+            add_body_reaction(st, b, -weight * st.mass * ab)
 
     def substep(self, n: int, nb: int, dt: float, tau: float, weight: float) -> float:
         """Advance n particles by dt [s]; returns the max speed [m/s] or -1 - index of a bad particle.
@@ -187,7 +177,7 @@ class PCISPHSolver(WCSPHSolver):
         self.last_iterations += it
         self._viscous_start(n, dt)
         self.viscosity.solve(n, dt)
-        res = self._finish_pcisph(n, par, dt, weight)
+        res = self._finish(n, par, dt, weight)
         if self.diverged:  # do not warm-start the next substep from a pressure that was amplifying
             self._reset_pressure(n)
             self.diverged = False

@@ -8,6 +8,7 @@ import taichi as ti
 
 from . import stages
 from .forces import forces_at, viscosity_reaction
+from .kernels import vec3
 from .state import FluidState
 from .viscosity import ViscositySolver
 
@@ -42,23 +43,37 @@ class WCSPHSolver:
             st.vvis[i] = vs
 
     @ti.kernel
-    def _finish(self, n: ti.i32, dt: ti.f32, weight: ti.f32) -> ti.f32:
+    def _finish(self, n: ti.i32, par: ti.i32, dt: ti.f32, weight: ti.f32) -> ti.f32:
+        """Take the viscosity solve's velocity, apply the reactions of the substep's fluid forces to
+        the bodies, integrate. par: the pressure buffer the last PCISPH iteration wrote (unused here)."""
         st = self.st
         compression = 0.0  # summed per thread (stages.integrate)
         ti.loop_config(serialize=st.serial)
         for i in range(n):
             vi = st.vvis[i]
             if st.bnbc[i] > 0:
-                viscosity_reaction(st, i, vi, weight)
-            compression += stages.integrate(st, i, dt, (vi - st.v[i]) / dt, st.rho[i])
+                self._body_reactions(i, vi, par, weight)
+            compression += stages.integrate(st, i, dt, self._final_acceleration(i, vi, dt), st.rho[i])
         return stages.finish_substep(st, n, compression)
+
+    @ti.func
+    def _body_reactions(self, i: ti.i32, vi: vec3, par: ti.i32, weight: ti.f32):
+        """Forces of particle i on the bodies it touches, applied after the viscosity solve: the
+        viscous drag (the pressure's reaction went with the explicit forces)."""
+        viscosity_reaction(self.st, i, vi, weight)
+
+    @ti.func
+    def _final_acceleration(self, i: ti.i32, vi: vec3, dt: ti.f32) -> vec3:
+        """The acceleration [m/s^2] :func:`fluid.stages.integrate` applies to ``st.v[i]`` so that particle
+        i ends the substep at the viscosity solve's velocity vi."""
+        return (vi - self.st.v[i]) / dt
 
     def substep(self, n: int, nb: int, dt: float, tau: float, weight: float) -> float:
         """Advance n particles by dt [s] with bodies at time tau into the step (wrench weight dt/DT).
         Returns the max speed [m/s], or -1 - index of a non-finite particle."""
         self._prepare(n, nb, dt, tau, weight)
         self.viscosity.solve(n, dt)
-        return self._finish(n, dt, weight)
+        return self._finish(n, 0, dt, weight)
 
     def begin_step(self) -> None:
         """Reset the per-step iteration counter."""
