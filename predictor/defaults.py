@@ -35,14 +35,15 @@ DEFAULT_MODEL_COMMANDS = {
         "pancake train --dataset flip-960 --phase flip --frame-stride 2 --out predictor/models/flip.npz",
     ),
 }
-"""Per segment, the command sequence that makes ``predictor/models/<segment>.npz`` (run from the
-repository root). The pour's model ranks its states by inner-CV AUC and has the elapsed-time feature
+"""Per segment, the command sequence that makes ``predictor/models/<segment>.npz`` (run from the repository
+root). The pour's model ranks its states by inner-CV AUC and has the elapsed-time feature
 (:class:`predictor.training.OutcomePredictor`'s ``selection`` and ``elapsed_time``): on the pour set's
 grouped cross-validation both did better than the defaults, on the flip set's they did not. Both learn from
-more episodes than one 320-episode set holds, which did better in grouped cross-validation: the
-pour's from three such sets pooled (about half an hour each to generate with two workers; the third took
-the held-out styles' false alarms from 25 % to 18 %), the flip's from 960 episodes (a flip episode costs a
-tenth of a pour's). On the 960 flips Weka's J48 no longer beats the scikit-learn tree, as it did on
+more episodes than one 320-episode set holds, which did better in grouped cross-validation: the pour's from
+three such sets pooled (about half an hour each to generate with two workers): on the same test folds the
+third took the held-out styles' false alarms from 25 % to 18 %, and a fourth (seed 4) changed them by less
+than a point and lowered the accuracy by 1.5 points. The flip's learns from 960 episodes (a flip episode
+costs a tenth of a pour's). On the 960 flips Weka's J48 no longer beats the scikit-learn tree, as it did on
 320-episode sets."""
 
 ALERTING_FLIP = ("clumsy", 644602188)
