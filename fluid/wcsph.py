@@ -59,7 +59,8 @@ class WCSPHSolver:
     @ti.func
     def _body_reactions(self, i: ti.i32, vi: vec3, par: ti.i32, weight: ti.f32):
         """Forces of particle i on the bodies it touches, applied after the viscosity solve: the
-        viscous drag (the pressure's reaction went with the explicit forces)."""
+        viscous drag (the pressure's reaction is applied where the pressure acts: with the explicit
+        forces in WCSPH, in the solves' kicks in DFSPH)."""
         viscosity_reaction(self.st, i, vi, weight)
 
     @ti.func
