@@ -28,10 +28,18 @@ from sim.players.styles import FlipParams, get_style
 PLAYERS_DIR = Path(__file__).resolve().parents[2] / "sim" / "players"
 
 
-def test_the_same_seed_gives_the_same_episode_frame_for_frame():
+@pytest.mark.parametrize(
+    "phase",
+    [
+        "flip",
+        # the pour steps the SPH fluid too, whose sums must not depend on thread timing (~10 s of fluid)
+        pytest.param("pour", marks=pytest.mark.slow),
+    ],
+)
+def test_the_same_seed_gives_the_same_episode_frame_for_frame(phase):
     first, second = MemorySink(), MemorySink()
-    meta_a, results_a = play_scripted_episode(first, "flip", "steady", seed=11)
-    meta_b, results_b = play_scripted_episode(second, "flip", "steady", seed=11)
+    meta_a, results_a = play_scripted_episode(first, phase, "steady", seed=11)
+    meta_b, results_b = play_scripted_episode(second, phase, "steady", seed=11)
     assert results_a == results_b
     assert meta_a.player_params == meta_b.player_params
     assert first.frames == second.frames
