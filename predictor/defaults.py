@@ -39,9 +39,9 @@ DEFAULT_MODEL_COMMANDS = {
 root). The pour's model ranks its states by inner-CV AUC and has the elapsed-time feature
 (:class:`predictor.training.OutcomePredictor`'s ``selection`` and ``elapsed_time``): on the pour set's
 grouped cross-validation both did better than the defaults, on the flip set's they did not. Both learn from
-more episodes than one 320-episode set holds, which did better in grouped cross-validation: the pour's from
-three such sets pooled (about half an hour each to generate with two workers): on the same test folds the
-third took the held-out styles' false alarms from 25 % to 18 %, and a fourth (seed 4) changed them by less
+more episodes than one 320-episode set holds, which did better in grouped cross-validation. The pour's
+learns from three such sets pooled (about half an hour each to generate with two workers). On the same test
+folds, the third set took the grouped false alarms from 25 % to 18 %; a fourth (seed 4) changed them by less
 than a point and lowered the accuracy by 1.5 points. The flip's learns from 960 episodes (a flip episode
 costs a tenth of a pour's). On the 960 flips Weka's J48 no longer beats the scikit-learn tree, as it did on
 320-episode sets."""
