@@ -1,4 +1,5 @@
-"""``pancake episodes list|show|export|import``: look into the store and move episodes in and out."""
+"""``pancake episodes list|show|export|import|rejudge``: look into the store, move episodes in and
+out, and judge recorded episodes again (:mod:`server.rejudge`)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from server.export import export_lerobot, export_parquet, import_parquet
+from server.rejudge import rejudge_all, result_text, summary_lines
 from server.settings import Settings
 from server.store import EpisodeFilter, EpisodeSummary, Store
 from sim.episode import EpisodeStatus, Outcome
@@ -48,9 +50,12 @@ def _filter(args: argparse.Namespace) -> EpisodeFilter:
     )
 
 
+def _store_url(args: argparse.Namespace) -> str:
+    return args.store or Settings().store_url()
+
+
 def _open(args: argparse.Namespace) -> Store:
-    settings = Settings()
-    return Store.open(args.store or settings.store_url())
+    return Store.open(_store_url(args))
 
 
 def _summary_dict(summary: EpisodeSummary) -> dict:
@@ -61,13 +66,6 @@ def _summary_dict(summary: EpisodeSummary) -> dict:
         "ended_at": summary.ended_at.isoformat() if summary.ended_at else None,
         "abort_reason": summary.abort_reason,
     }
-
-
-def _results_text(summary: EpisodeSummary) -> str:
-    parts = [
-        f"{r.phase.value}:{r.failure.value if r.failure else r.outcome.value}" for r in summary.meta.results
-    ]
-    return ",".join(parts) or "-"
 
 
 def run_list(args: argparse.Namespace) -> int:
@@ -82,7 +80,7 @@ def run_list(args: argparse.Namespace) -> int:
         m = s.meta
         print(
             f"{m.episode_id:32}  {m.started_at:%Y-%m-%d %H:%M:%S}  {m.player[:14]:14}  {m.device[:10]:10}  "
-            f"{m.status.value:11}  {m.outcome.value:13}  {s.n_frames:>6}  {_results_text(s)}"
+            f"{m.status.value:11}  {m.outcome.value:13}  {s.n_frames:>6}  {result_text(s.meta.results)}"
         )
     print(f"{len(summaries)} episode(s)")
     return 0
@@ -138,9 +136,40 @@ def run_import(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_rejudge(args: argparse.Namespace) -> int:
+    if not args.offset_mm >= 0.0:
+        raise ValueError(f"--offset-mm: a length >= 0 expected, got {args.offset_mm!r}")
+    if args.every < 1 or args.workers < 1:
+        raise ValueError(
+            f"--every and --workers: integers >= 1 expected, got {args.every} and {args.workers}"
+        )
+    store = _open(args)
+    try:
+        if args.episode_ids:
+            summaries = [store.summary(episode_id) for episode_id in args.episode_ids]
+        else:
+            summaries = store.list_episodes(_filter(args))[:: args.every]
+    finally:
+        store.close()
+    complete = [s.meta.episode_id for s in summaries if s.meta.status is EpisodeStatus.COMPLETE]
+    if len(complete) < len(summaries):
+        print(f"left out {len(summaries) - len(complete)} episode(s) that are not complete (no label)")
+    print(f"{'episode_id':32}  {'player':18}  {'recorded':22}  replayed")
+    rejudged = []
+    for r in rejudge_all(_store_url(args), complete, args.offset_mm * 1e-3, args.seed, args.workers):
+        rejudged.append(r)
+        mark = "  (changed)" if r.changed else ""
+        print(f"{r.episode_id:32}  {r.player[:18]:18}  {r.recorded:22}  {r.replayed}{mark}", flush=True)
+    print(f"every commanded position offset by {args.offset_mm:g} mm (directions from seed {args.seed})")
+    print("\n".join(summary_lines(rejudged)))
+    return 0
+
+
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Register ``pancake episodes``."""
-    parser = subparsers.add_parser("episodes", help="list, show, export and import recorded episodes")
+    parser = subparsers.add_parser(
+        "episodes", help="list, show, export, import and judge again recorded episodes"
+    )
     parser.add_argument(
         "--store", help="store URL (default: PANCAKE_DATABASE_URL or the SQLite file in PANCAKE_DATA_DIR)"
     )
@@ -162,6 +191,32 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--format", choices=["parquet", "lerobot"], default="parquet")
     p.add_argument("--out", required=True, help="output file (parquet) or empty directory (lerobot)")
     p.set_defaults(run=run_export)
+
+    p = actions.add_parser(
+        "rejudge",
+        help="replay recorded episodes' commands on a fresh kitchen and judge them again",
+        description="Replay each complete episode's recorded commands on a local kitchen of its "
+        "configuration and seed, every commanded position shifted by --offset-mm in a random "
+        "direction, and compare the physics' new judgement with the recorded one. With 0 mm the "
+        "replay must reproduce every label; with a tiny offset it counts the labels that hang on "
+        "detail no trajectory decides.",
+    )
+    p.add_argument(
+        "episode_ids", nargs="*", help="episodes to judge again (default: all that match the filters)"
+    )
+    _add_filters(p)
+    p.add_argument(
+        "--every",
+        type=int,
+        default=1,
+        help="take every n-th episode that matches the filters (--limit first)",
+    )
+    p.add_argument(
+        "--offset-mm", type=float, default=0.0, help="length of each episode's position offset, mm"
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the offsets' directions")
+    p.add_argument("--workers", type=int, default=1, help="processes replaying episodes at once")
+    p.set_defaults(run=run_rejudge)
 
     p = actions.add_parser("import", help="import a Parquet export into the store")
     p.add_argument("file")

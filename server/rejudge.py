@@ -1,0 +1,144 @@
+"""Judging recorded episodes again: their commands replayed on a fresh kitchen, optionally offset.
+
+A stored episode holds its kitchen's configuration and seed and, frame by frame, the command the
+hand was given (:class:`server.bridges.replay.Recording`). Played again on a local kitchen of the
+same configuration and seed, the physics judges it again. Unchanged, the replay must judge it as it
+was recorded (the kitchen is deterministic). With every commanded position shifted by a constant
+offset far below what a player or a tracker can control (``offset_m``, say 0.1 mm), it measures how
+many labels hang on such detail: the share of a dataset's outcomes that no predictor reading the
+hand's trajectory can foresee, because the trajectory does not decide them.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections import Counter
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from server.bridges.errors import BridgeError
+from server.bridges.replay import Recording
+from server.store import Store
+from sim.config import KitchenConfig
+from sim.episode import EpisodeStatus, PhaseResult
+from sim.kitchen import Command, Kitchen
+
+
+def result_text(results: Sequence[PhaseResult]) -> str:
+    """``"pour:ok,flip:fell_off"``: each phase's failure kind, or its outcome when it did not fail."""
+    parts = [f"{r.phase.value}:{r.failure.value if r.failure else r.outcome.value}" for r in results]
+    return ",".join(parts) or "-"
+
+
+@dataclass(frozen=True)
+class Rejudged:
+    """One episode judged again: ``recorded`` and ``replayed`` results, as :func:`result_text`
+    writes them, and the ``offset`` (3,) m added to every commanded position."""
+
+    episode_id: str
+    player: str
+    recorded: str
+    replayed: str
+    offset: tuple[float, float, float]
+
+    @property
+    def changed(self) -> bool:
+        return self.recorded != self.replayed
+
+
+def replay_results(
+    recording: Recording, config: KitchenConfig, seed: int, offset: np.ndarray
+) -> list[PhaseResult]:
+    """The results of ``recording``'s commands played on a fresh kitchen of ``config`` and ``seed``,
+    every commanded position shifted by ``offset`` (3,) m, until the commands end or the episode is
+    done; the episode is then ended as a recorder ends it (the grasp released) and judged."""
+    kitchen = Kitchen(config)
+    try:
+        kitchen.reset(seed)
+        for position, quat, grip in zip(
+            recording.positions, recording.quaternions, recording.grip, strict=True
+        ):
+            command = Command(position=tuple(position + offset), quat=tuple(quat), grip=float(grip))
+            if kitchen.step(command).done:
+                break
+        kitchen.end()
+        return kitchen.judge()
+    finally:
+        kitchen.close()
+
+
+def rejudge_episode(store_url: str, episode_id: str, offset: tuple[float, float, float]) -> Rejudged:
+    """Load one complete episode from the store at ``store_url`` and judge it again (the worker)."""
+    store = Store.open(store_url, recover=False)
+    try:
+        episode = store.load_episode(episode_id)
+    finally:
+        store.close()
+    meta = episode.meta
+    if meta.status is not EpisodeStatus.COMPLETE:
+        raise ValueError(f"episode {episode_id} is {meta.status.value}; only complete episodes have a label")
+    try:
+        recording = Recording.from_episode(episode)
+    except BridgeError as exc:
+        raise ValueError(str(exc)) from None
+    replayed = replay_results(
+        recording,
+        KitchenConfig.from_dict(dict(meta.scene_config)),
+        meta.seed,
+        np.asarray(offset, dtype=np.float64),
+    )
+    return Rejudged(episode_id, meta.player, result_text(meta.results), result_text(replayed), offset)
+
+
+def offsets(n: int, offset_m: float, seed: int) -> list[tuple[float, float, float]]:
+    """``n`` offsets of length ``offset_m`` (m), each in a direction drawn uniformly on the sphere
+    from ``seed``'s stream, in order (so the i-th episode's offset depends only on the seed and i)."""
+    if not (offset_m >= 0.0 and np.isfinite(offset_m)):
+        raise ValueError(f"offset: a length in m >= 0 expected, got {offset_m!r}")
+    directions = np.random.default_rng(seed).normal(size=(n, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    return [tuple(float(v) for v in d * offset_m) for d in directions]
+
+
+def _rejudge_star(args: tuple[str, str, tuple[float, float, float]]) -> Rejudged:
+    return rejudge_episode(*args)
+
+
+def rejudge_all(
+    store_url: str, episode_ids: Sequence[str], offset_m: float, seed: int = 0, workers: int = 1
+) -> Iterator[Rejudged]:
+    """Judge ``episode_ids`` again, each with its offset from :func:`offsets`, in their order, on
+    ``workers`` processes (spawned: pybullet and taichi are not fork-safe)."""
+    tasks = [
+        (store_url, eid, off)
+        for eid, off in zip(episode_ids, offsets(len(episode_ids), offset_m, seed), strict=True)
+    ]
+    if workers <= 1:
+        yield from (_rejudge_star(t) for t in tasks)
+        return
+    with multiprocessing.get_context("spawn").Pool(workers, maxtasksperchild=50) as pool:
+        yield from pool.imap(_rejudge_star, tasks)
+
+
+def summary_lines(rejudged: Sequence[Rejudged]) -> list[str]:
+    """How many episodes changed result, overall and by recorded result (Markdown table rows)."""
+    by_label: Counter[str] = Counter(r.recorded for r in rejudged)
+    changed: Counter[str] = Counter(r.recorded for r in rejudged if r.changed)
+    n, k = len(rejudged), sum(changed.values())
+    lines = [
+        f"{k} of {n} episode(s) judged differently ({k / max(n, 1):.1%})",
+        "",
+        "| recorded | episodes | changed |",
+        "|---|---:|---:|",
+    ]
+    for label in sorted(by_label):
+        lines.append(
+            f"| {label} | {by_label[label]} | {changed[label]} ({changed[label] / by_label[label]:.1%}) |"
+        )
+    moves = Counter((r.recorded, r.replayed) for r in rejudged if r.changed)
+    if moves:
+        lines += ["", "| recorded | replayed | episodes |", "|---|---|---:|"]
+        lines += [f"| {a} | {b} | {m} |" for (a, b), m in sorted(moves.items())]
+    return lines

@@ -1,0 +1,113 @@
+"""``pancake episodes rejudge``: recorded episodes replayed on a fresh kitchen and judged again."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from factories import make_events, make_frames, make_meta
+
+from server.cli import main
+from server.rejudge import Rejudged, offsets, summary_lines
+from server.store import EpisodeWriter, Store
+from sim.episode import EpisodeStatus
+from sim.players.session import play_scripted_episode
+
+
+@pytest.fixture(scope="module")
+def recorded_flip(tmp_path_factory):
+    """A data directory whose store holds one scripted flip and one aborted episode; the flip's id
+    and recorded result."""
+    data = tmp_path_factory.mktemp("rejudge") / "data"
+    store = Store.open(f"sqlite:///{data / 'pancake.sqlite3'}")
+    meta, (result,) = play_scripted_episode(EpisodeWriter(store), "flip", "steady", seed=11)
+    aborted = EpisodeWriter(store)
+    aborted.begin(make_meta(player="ann"))
+    aborted.append_frames(make_frames(60))
+    aborted.append_events(make_events(60))
+    aborted.finish(EpisodeStatus.ABORTED, [])
+    store.close()
+    return data, meta.episode_id, f"flip:{result.failure.value if result.failure else result.outcome.value}"
+
+
+@pytest.fixture
+def flip_store(recorded_flip, monkeypatch):
+    """The recorded flip's store, selected through PANCAKE_DATA_DIR as a user would."""
+    data, episode_id, recorded = recorded_flip
+    monkeypatch.setenv("PANCAKE_DATA_DIR", str(data))
+    monkeypatch.delenv("PANCAKE_DATABASE_URL", raising=False)
+    return episode_id, recorded
+
+
+def _rows(out: str) -> dict[str, list[str]]:
+    """The per-episode lines of the command's output, by episode id."""
+    return {line.split()[0]: line.split() for line in out.splitlines() if len(line.split()) >= 4}
+
+
+def test_an_unchanged_replay_judges_the_episode_as_recorded(flip_store, capsys):
+    episode_id, recorded = flip_store
+    assert main(["episodes", "rejudge", "--workers", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "left out 1 episode(s) that are not complete" in out
+    assert _rows(out)[episode_id][2:4] == [recorded, recorded]
+    assert "0 of 1 episode(s) judged differently (0.0%)" in out
+
+
+def test_an_offset_reaches_the_physics(flip_store, capsys):
+    # 30 cm is a hand that never reaches the spatula: the physics must judge another result,
+    # which shows the offset is applied to the commands the kitchen plays
+    episode_id, recorded = flip_store
+    assert main(["episodes", "rejudge", episode_id, "--offset-mm", "300"]) == 0
+    out = capsys.readouterr().out
+    row = _rows(out)[episode_id]
+    assert row[2] == recorded and row[3] != recorded and row[-1] == "(changed)"
+    assert "1 of 1 episode(s) judged differently (100.0%)" in out
+    assert f"| {recorded} | {row[3]} | 1 |" in out
+
+
+@pytest.mark.parametrize(
+    "argv", [["--offset-mm", "-1"], ["--offset-mm", "nan"], ["--every", "0"], ["--workers", "0"]]
+)
+def test_bad_arguments_are_refused_with_an_error(flip_store, capsys, argv):
+    assert main(["episodes", "rejudge", *argv]) == 1
+    assert capsys.readouterr().err.startswith("error: ")
+
+
+def test_an_unknown_episode_is_an_error(flip_store, capsys):
+    assert main(["episodes", "rejudge", "no-such-episode"]) == 1
+    assert "no-such-episode" in capsys.readouterr().err
+
+
+def test_an_episode_without_commands_is_an_error(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("PANCAKE_DATA_DIR", str(tmp_path / "data"))
+    monkeypatch.delenv("PANCAKE_DATABASE_URL", raising=False)
+    store = Store.open(f"sqlite:///{tmp_path / 'data' / 'pancake.sqlite3'}")
+    writer = EpisodeWriter(store)
+    writer.begin(make_meta(player="ann"))
+    writer.append_frames(make_frames(1))
+    writer.finish(EpisodeStatus.COMPLETE, [])
+    store.close()
+    assert main(["episodes", "rejudge"]) == 1
+    assert "has no commands to replay" in capsys.readouterr().err
+
+
+def test_offsets_have_the_length_asked_for_and_depend_only_on_the_seed_and_the_place():
+    many = np.array(offsets(50, 1e-4, seed=3))
+    assert np.allclose(np.linalg.norm(many, axis=1), 1e-4)
+    assert np.array_equal(np.array(offsets(5, 1e-4, seed=3)), many[:5])
+    assert not np.array_equal(np.array(offsets(5, 1e-4, seed=4)), many[:5])
+    # directions spread over the sphere: their mean is far shorter than any one of them
+    assert np.linalg.norm(many.mean(axis=0)) < 0.5e-4
+    assert np.array(offsets(3, 0.0, seed=0)).tolist() == [[0.0, 0.0, 0.0]] * 3
+
+
+def test_the_summary_counts_changes_by_recorded_result():
+    def r(recorded, replayed):
+        return Rejudged("e", "p", recorded, replayed, (0.0, 0.0, 0.0))
+
+    lines = summary_lines(
+        [r("pour:ok", "pour:ok"), r("pour:ok", "pour:spilled"), r("pour:too_much", "pour:ok")]
+    )
+    assert lines[0] == "2 of 3 episode(s) judged differently (66.7%)"
+    assert "| pour:ok | 2 | 1 (50.0%) |" in lines
+    assert "| pour:too_much | 1 | 1 (100.0%) |" in lines
+    assert "| pour:ok | pour:spilled | 1 |" in lines
