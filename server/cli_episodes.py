@@ -154,12 +154,16 @@ def run_rejudge(args: argparse.Namespace) -> int:
     complete = [s.meta.episode_id for s in summaries if s.meta.status is EpisodeStatus.COMPLETE]
     if len(complete) < len(summaries):
         print(f"left out {len(summaries) - len(complete)} episode(s) that are not complete (no label)")
-    print(f"{'episode_id':32}  {'player':18}  {'recorded':22}  replayed")
+    print(f"{'episode_id':32}  {'player':18}  {'path mm':>8}  {'recorded':22}  replayed")
     rejudged = []
     for r in rejudge_all(_store_url(args), complete, args.offset_mm * 1e-3, args.seed, args.workers):
         rejudged.append(r)
         mark = "  (changed)" if r.changed else ""
-        print(f"{r.episode_id:32}  {r.player[:18]:18}  {r.recorded:22}  {r.replayed}{mark}", flush=True)
+        print(
+            f"{r.episode_id:32}  {r.player[:18]:18}  {r.path_deviation * 1e3:8.3f}  {r.recorded:22}  "
+            f"{r.replayed}{mark}",
+            flush=True,
+        )
     print(f"every commanded position offset by {args.offset_mm:g} mm (directions from seed {args.seed})")
     print("\n".join(summary_lines(rejudged)))
     return 0

@@ -22,7 +22,7 @@ from server.bridges.errors import BridgeError
 from server.bridges.replay import Recording
 from server.store import Store
 from sim.config import KitchenConfig
-from sim.episode import EpisodeStatus, PhaseResult
+from sim.episode import EpisodeStatus, PhaseResult, frame_arrays
 from sim.kitchen import Command, Kitchen
 
 
@@ -35,13 +35,17 @@ def result_text(results: Sequence[PhaseResult]) -> str:
 @dataclass(frozen=True)
 class Rejudged:
     """One episode judged again: ``recorded`` and ``replayed`` results, as :func:`result_text`
-    writes them, and the ``offset`` (3,) m added to every commanded position."""
+    writes them, the ``offset`` (3,) m added to every commanded position, and ``path_deviation``
+    (m): how far the replayed hand strayed from its recorded path shifted by the offset, at most
+    over the frames both have. A label that changes while the path stayed within a fraction of a
+    millimetre is one the hand's trajectory does not decide."""
 
     episode_id: str
     player: str
     recorded: str
     replayed: str
     offset: tuple[float, float, float]
+    path_deviation: float
 
     @property
     def changed(self) -> bool:
@@ -50,21 +54,25 @@ class Rejudged:
 
 def replay_results(
     recording: Recording, config: KitchenConfig, seed: int, offset: np.ndarray
-) -> list[PhaseResult]:
+) -> tuple[list[PhaseResult], np.ndarray]:
     """The results of ``recording``'s commands played on a fresh kitchen of ``config`` and ``seed``,
     every commanded position shifted by ``offset`` (3,) m, until the commands end or the episode is
-    done; the episode is then ended as a recorder ends it (the grasp released) and judged."""
+    done; the episode is then ended as a recorder ends it (the grasp released) and judged. Also
+    the hand's position (n, 3) m after each command (the recorded frames 1 .. n)."""
     kitchen = Kitchen(config)
+    path = []
     try:
         kitchen.reset(seed)
         for position, quat, grip in zip(
             recording.positions, recording.quaternions, recording.grip, strict=True
         ):
             command = Command(position=tuple(position + offset), quat=tuple(quat), grip=float(grip))
-            if kitchen.step(command).done:
+            step = kitchen.step(command)
+            path.append(step.state.hand_pos)
+            if step.done:
                 break
         kitchen.end()
-        return kitchen.judge()
+        return kitchen.judge(), np.array(path).reshape(-1, 3)
     finally:
         kitchen.close()
 
@@ -83,13 +91,16 @@ def rejudge_episode(store_url: str, episode_id: str, offset: tuple[float, float,
         recording = Recording.from_episode(episode)
     except BridgeError as exc:
         raise ValueError(str(exc)) from None
-    replayed = replay_results(
-        recording,
-        KitchenConfig.from_dict(dict(meta.scene_config)),
-        meta.seed,
-        np.asarray(offset, dtype=np.float64),
+    shift = np.asarray(offset, dtype=np.float64)
+    replayed, path = replay_results(
+        recording, KitchenConfig.from_dict(dict(meta.scene_config)), meta.seed, shift
     )
-    return Rejudged(episode_id, meta.player, result_text(meta.results), result_text(replayed), offset)
+    recorded_path = frame_arrays(episode.frames)["hand_pos"][1:]
+    n = min(len(path), len(recorded_path))
+    deviation = float(np.linalg.norm(path[:n] - recorded_path[:n] - shift, axis=1).max(initial=0.0))
+    return Rejudged(
+        episode_id, meta.player, result_text(meta.results), result_text(replayed), offset, deviation
+    )
 
 
 def offsets(n: int, offset_m: float, seed: int) -> list[tuple[float, float, float]]:
@@ -123,12 +134,20 @@ def rejudge_all(
 
 
 def summary_lines(rejudged: Sequence[Rejudged]) -> list[str]:
-    """How many episodes changed result, overall and by recorded result (Markdown table rows)."""
+    """How many episodes changed result, overall and by recorded result (Markdown table rows), and
+    how far their hands strayed from the recorded paths."""
     by_label: Counter[str] = Counter(r.recorded for r in rejudged)
     changed: Counter[str] = Counter(r.recorded for r in rejudged if r.changed)
     n, k = len(rejudged), sum(changed.values())
-    lines = [
-        f"{k} of {n} episode(s) judged differently ({k / max(n, 1):.1%})",
+    lines = [f"{k} of {n} episode(s) judged differently ({k / max(n, 1):.1%})"]
+    for name, group in (("all", rejudged), ("changed", [r for r in rejudged if r.changed])):
+        if group:
+            mm = np.array([r.path_deviation for r in group]) * 1e3
+            lines.append(
+                f"hand path's deviation from the recorded one, mm ({name}): "
+                f"median {np.median(mm):.3f}, largest {mm.max():.3f}"
+            )
+    lines += [
         "",
         "| recorded | episodes | changed |",
         "|---|---:|---:|",

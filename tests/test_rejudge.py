@@ -48,7 +48,9 @@ def test_an_unchanged_replay_judges_the_episode_as_recorded(flip_store, capsys):
     assert main(["episodes", "rejudge", "--workers", "2"]) == 0
     out = capsys.readouterr().out
     assert "left out 1 episode(s) that are not complete" in out
-    assert _rows(out)[episode_id][2:4] == [recorded, recorded]
+    row = _rows(out)[episode_id]
+    # the kitchen is deterministic: the same commands move the hand along the same path, bit for bit
+    assert row[2:5] == ["0.000", recorded, recorded]
     assert "0 of 1 episode(s) judged differently (0.0%)" in out
 
 
@@ -59,9 +61,11 @@ def test_an_offset_reaches_the_physics(flip_store, capsys):
     assert main(["episodes", "rejudge", episode_id, "--offset-mm", "300"]) == 0
     out = capsys.readouterr().out
     row = _rows(out)[episode_id]
-    assert row[2] == recorded and row[3] != recorded and row[-1] == "(changed)"
+    assert row[3] == recorded and row[4] != recorded and row[-1] == "(changed)"
+    # the hand no longer follows its recorded path shifted by 30 cm: it pushes against the scene
+    assert float(row[2]) > 1.0
     assert "1 of 1 episode(s) judged differently (100.0%)" in out
-    assert f"| {recorded} | {row[3]} | 1 |" in out
+    assert f"| {recorded} | {row[4]} | 1 |" in out
 
 
 @pytest.mark.parametrize(
@@ -102,12 +106,16 @@ def test_offsets_have_the_length_asked_for_and_depend_only_on_the_seed_and_the_p
 
 def test_the_summary_counts_changes_by_recorded_result():
     def r(recorded, replayed):
-        return Rejudged("e", "p", recorded, replayed, (0.0, 0.0, 0.0))
+        return Rejudged("e", "p", recorded, replayed, (0.0, 0.0, 0.0), 1e-4 if recorded == replayed else 3e-4)
 
     lines = summary_lines(
         [r("pour:ok", "pour:ok"), r("pour:ok", "pour:spilled"), r("pour:too_much", "pour:ok")]
     )
     assert lines[0] == "2 of 3 episode(s) judged differently (66.7%)"
+    assert lines[1] == "hand path's deviation from the recorded one, mm (all): median 0.300, largest 0.300"
+    assert (
+        lines[2] == "hand path's deviation from the recorded one, mm (changed): median 0.300, largest 0.300"
+    )
     assert "| pour:ok | 2 | 1 (50.0%) |" in lines
     assert "| pour:too_much | 1 | 1 (100.0%) |" in lines
     assert "| pour:ok | pour:spilled | 1 |" in lines
