@@ -2,11 +2,13 @@
 
 A stored episode holds its kitchen's configuration and seed and, frame by frame, the command the
 hand was given (:class:`server.bridges.replay.Recording`). Played again on a local kitchen of the
-same configuration and seed, the physics judges it again. Unchanged, the replay must judge it as it
-was recorded (the kitchen is deterministic). With every commanded position shifted by a constant
-offset far below what a player or a tracker can control (``offset_m``, say 0.1 mm), it measures how
-many labels hang on such detail: the share of a dataset's outcomes that no predictor reading the
-hand's trajectory can foresee, because the trajectory does not decide them.
+same configuration and seed, the physics judges it again. Unchanged, the replay is the recording up
+to round-off: a frame holds the command's quaternion as the kitchen normalised it, and normalising it
+again can move its last bit, so a flow as chaotic as poured batter can grow even that into another
+label. With every commanded position shifted by a constant offset far below what a player or a
+tracker can control (``offset_m``, say 0.1 mm), it measures how many labels hang on such detail:
+outcomes that no predictor reading the hand's trajectory can foresee, where the hand kept to its
+path (:attr:`Rejudged.path_deviation`).
 """
 
 from __future__ import annotations

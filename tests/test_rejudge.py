@@ -49,7 +49,8 @@ def test_an_unchanged_replay_judges_the_episode_as_recorded(flip_store, capsys):
     out = capsys.readouterr().out
     assert "left out 1 episode(s) that are not complete" in out
     row = _rows(out)[episode_id]
-    # the kitchen is deterministic: the same commands move the hand along the same path, bit for bit
+    # the kitchen is deterministic: the recorded commands (their quaternions normalised again, which
+    # can move a last bit) move the hand along the recorded path to well under a micrometre
     assert row[2:5] == ["0.000", recorded, recorded]
     assert "0 of 1 episode(s) judged differently (0.0%)" in out
 
