@@ -202,8 +202,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         description="Replay each complete episode's recorded commands on a local kitchen of its "
         "configuration and seed, every commanded position shifted by --offset-mm in a random "
         "direction, and compare the physics' new judgement with the recorded one. With 0 mm the "
-        "replay must reproduce every label; with a tiny offset it counts the labels that hang on "
-        "detail no trajectory decides.",
+        "replay is the recording up to round-off; with a tiny offset it counts the labels that hang "
+        "on detail, and each line says how far the replayed hand strayed from its recorded path.",
     )
     p.add_argument(
         "episode_ids", nargs="*", help="episodes to judge again (default: all that match the filters)"
