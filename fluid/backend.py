@@ -29,7 +29,9 @@ ENV_PIN = "PANCAKE_FLUID_PIN_THREADS"
 _VALID: tuple[str, ...] = ("cpu", "cuda")
 _current: str | None = None
 _pinned: list[int] = []  # the CPU each pool worker is pinned to, in the pool's order
-_PIN_LOOKS, _PIN_LOOK_INTERVAL = 5, 0.01  # looks at the thread list before giving up pinning [1], [s]
+# Looks at the thread list before giving up pinning [1], and the pause between them [s]: up to a
+# second, since ti.init leaves a short-lived thread of its own behind (gone after about 60 ms here).
+_PIN_LOOKS, _PIN_LOOK_INTERVAL = 100, 0.01
 
 
 def requested_arch(arch: str | None = None) -> str:
@@ -78,9 +80,9 @@ def _pin_pool(before: set[int], threads: int) -> list[int]:
     ``before``: the thread ids from before ``ti.init``. Taichi's LLVM program starts its compile
     workers (``num_compile_threads``) and then the runtime's pool of ``cpu_max_num_threads``
     workers, so the pool is the last ``threads`` of the threads it started (ids rise in creation
-    order). Another count means another layout, or a passing thread of someone else's: looked at
-    again a few times, then nothing is pinned rather than a wrong thread (one benchmark run in
-    fourteen saw such a count once).
+    order). Another count means a passing thread (``ti.init`` itself leaves one behind for tens of
+    milliseconds, newer than the pool's) or another layout: looked at again for up to a second
+    until the count is the pool's, then nothing is pinned rather than a wrong thread.
     """
     if not hasattr(os, "sched_setaffinity"):
         return []
