@@ -61,20 +61,18 @@ def replay_results(
     every commanded position shifted by ``offset`` (3,) m, until the commands end or the episode is
     done; the episode is then ended as a recorder ends it (the grasp released) and judged. Also
     the hand's position (n, 3) m after each command (the recorded frames 1 .. n)."""
-    kitchen = Kitchen(config)
-    path = []
-    try:
-        kitchen.reset(seed)
+    commands = [
+        Command(position=tuple(position + offset), quat=tuple(quat), grip=float(grip))
         for position, quat, grip in zip(
             recording.positions, recording.quaternions, recording.grip, strict=True
-        ):
-            command = Command(position=tuple(position + offset), quat=tuple(quat), grip=float(grip))
-            step = kitchen.step(command)
-            path.append(step.state.hand_pos)
-            if step.done:
-                break
+        )
+    ]
+    kitchen = Kitchen(config)
+    try:
+        kitchen.reset(seed)
+        steps = kitchen.run(commands)
         kitchen.end()
-        return kitchen.judge(), np.array(path).reshape(-1, 3)
+        return kitchen.judge(), np.array([step.state.hand_pos for step in steps]).reshape(-1, 3)
     finally:
         kitchen.close()
 
