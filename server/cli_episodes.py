@@ -154,14 +154,18 @@ def run_rejudge(args: argparse.Namespace) -> int:
     complete = [s.meta.episode_id for s in summaries if s.meta.status is EpisodeStatus.COMPLETE]
     if len(complete) < len(summaries):
         print(f"left out {len(summaries) - len(complete)} episode(s) that are not complete (no label)")
-    print(f"{'episode_id':32}  {'player':18}  {'path mm':>8}  {'recorded':22}  replayed")
+    print(
+        f"{'episode_id':32}  {'player':18}  {'path mm':>8}  {'until mm':>8}  {'diverged s':>10}  "
+        f"{'recorded':22}  replayed"
+    )
     rejudged = []
     for r in rejudge_all(_store_url(args), complete, args.offset_mm * 1e-3, args.seed, args.workers):
         rejudged.append(r)
         mark = "  (changed)" if r.changed else ""
+        diverged = "-" if r.diverged_at is None else f"{r.diverged_at:.3f}"
         print(
-            f"{r.episode_id:32}  {r.player[:18]:18}  {r.path_deviation * 1e3:8.3f}  {r.recorded:22}  "
-            f"{r.replayed}{mark}",
+            f"{r.episode_id:32}  {r.player[:18]:18}  {r.path_deviation * 1e3:8.3f}  "
+            f"{r.deviation_before * 1e3:8.3f}  {diverged:>10}  {r.recorded:22}  {r.replayed}{mark}",
             flush=True,
         )
     print(f"every commanded position offset by {args.offset_mm:g} mm (directions from seed {args.seed})")
@@ -203,7 +207,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "configuration and seed, every commanded position shifted by --offset-mm in a random "
         "direction, and compare the physics' new judgement with the recorded one. With 0 mm the "
         "replay is the recording up to round-off; with a tiny offset it counts the labels that hang "
-        "on detail, and each line says how far the replayed hand strayed from its recorded path.",
+        "on detail. Each line says how far the replayed hand strayed from its recorded path "
+        "(path mm), how far until the replay's events first diverged from the recorded ones (until "
+        "mm), and when they diverged (diverged s; - if they never did).",
     )
     p.add_argument(
         "episode_ids", nargs="*", help="episodes to judge again (default: all that match the filters)"

@@ -8,7 +8,10 @@ again can move its last bit, so a flow as chaotic as poured batter can grow even
 label. With every commanded position shifted by a constant offset far below what a player or a
 tracker can control (``offset_m``, say 0.1 mm), it measures how many labels hang on such detail:
 outcomes that no predictor reading the hand's trajectory can foresee, where the hand kept to its
-path (:attr:`Rejudged.path_deviation`).
+path (:attr:`Rejudged.path_deviation`). Once the replay's events diverge from the recording's (batter
+lands elsewhere, a grasp comes a frame sooner), the scene pushes the hand otherwise and its path
+follows; :attr:`Rejudged.deviation_before` is the hand's deviation up to that frame only, so a hand
+the new flow pushed is told apart from one that strayed first and caused the new events.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from server.bridges.errors import BridgeError
 from server.bridges.replay import Recording
 from server.store import Store
 from sim.config import KitchenConfig
-from sim.episode import EpisodeStatus, PhaseResult, frame_arrays
+from sim.episode import EpisodeStatus, Event, PhaseResult, frame_arrays
 from sim.kitchen import Command, Kitchen
 
 
@@ -39,8 +42,10 @@ class Rejudged:
     """One episode judged again: ``recorded`` and ``replayed`` results, as :func:`result_text`
     writes them, the ``offset`` (3,) m added to every commanded position, and ``path_deviation``
     (m): how far the replayed hand strayed from its recorded path shifted by the offset, at most
-    over the frames both have. A label that changes while the path stayed within a fraction of a
-    millimetre is one the hand's trajectory does not decide."""
+    over the frames both have. ``diverged_at`` (s) is when the replay's events first differ from the
+    recorded ones (None: they agree), ``deviation_before`` (m) the path deviation over the frames
+    before it (all frames when they agree). A label that changes while the path stayed within a
+    fraction of a millimetre until the events diverged is one the hand's trajectory does not decide."""
 
     episode_id: str
     player: str
@@ -48,19 +53,41 @@ class Rejudged:
     replayed: str
     offset: tuple[float, float, float]
     path_deviation: float
+    deviation_before: float
+    diverged_at: float | None
 
     @property
     def changed(self) -> bool:
         return self.recorded != self.replayed
 
 
-def replay_results(
-    recording: Recording, config: KitchenConfig, seed: int, offset: np.ndarray
-) -> tuple[list[PhaseResult], np.ndarray]:
-    """The results of ``recording``'s commands played on a fresh kitchen of ``config`` and ``seed``,
-    every commanded position shifted by ``offset`` (3,) m, until the commands end or the episode is
-    done; the episode is then ended as a recorder ends it (the grasp released) and judged. Also
-    the hand's position (n, 3) m after each command (the recorded frames 1 .. n)."""
+@dataclass(frozen=True)
+class Replay:
+    """A replay's judged ``results``, its ``events`` and the hand's position ``hand_pos`` (n, 3) m
+    after each command, at frames ``frame_index`` (n,) (the recorded frames 1 .. n)."""
+
+    results: list[PhaseResult]
+    events: list[Event]
+    hand_pos: np.ndarray
+    frame_index: np.ndarray
+
+
+def first_divergence(recorded: Sequence[Event], replayed: Sequence[Event]) -> Event | None:
+    """The first event, of either list, where the two lists' kinds or frames differ (the earlier
+    of the two at the first differing place; the longer list's next one when one list is a prefix
+    of the other); None when they agree. Event data (particle counts, say) is not compared."""
+    for a, b in zip(recorded, replayed, strict=False):
+        if (a.kind, a.frame_index) != (b.kind, b.frame_index):
+            return a if a.frame_index <= b.frame_index else b
+    longer = recorded if len(recorded) > len(replayed) else replayed
+    shorter = min(len(recorded), len(replayed))
+    return longer[shorter] if len(longer) > shorter else None
+
+
+def replay_results(recording: Recording, config: KitchenConfig, seed: int, offset: np.ndarray) -> Replay:
+    """``recording``'s commands played on a fresh kitchen of ``config`` and ``seed``, every
+    commanded position shifted by ``offset`` (3,) m, until the commands end or the episode is done;
+    the episode is then ended as a recorder ends it (the grasp released) and judged."""
     commands = [
         Command(position=tuple(position + offset), quat=tuple(quat), grip=float(grip))
         for position, quat, grip in zip(
@@ -72,7 +99,12 @@ def replay_results(
         kitchen.reset(seed)
         steps = kitchen.run(commands)
         kitchen.end()
-        return kitchen.judge(), np.array([step.state.hand_pos for step in steps]).reshape(-1, 3)
+        return Replay(
+            kitchen.judge(),
+            kitchen.events,
+            np.array([step.state.hand_pos for step in steps]).reshape(-1, 3),
+            np.array([step.state.frame_index for step in steps], dtype=np.int64),
+        )
     finally:
         kitchen.close()
 
@@ -92,14 +124,21 @@ def rejudge_episode(store_url: str, episode_id: str, offset: tuple[float, float,
     except BridgeError as exc:
         raise ValueError(str(exc)) from None
     shift = np.asarray(offset, dtype=np.float64)
-    replayed, path = replay_results(
-        recording, KitchenConfig.from_dict(dict(meta.scene_config)), meta.seed, shift
-    )
+    replay = replay_results(recording, KitchenConfig.from_dict(dict(meta.scene_config)), meta.seed, shift)
     recorded_path = frame_arrays(episode.frames)["hand_pos"][1:]
-    n = min(len(path), len(recorded_path))
-    deviation = float(np.linalg.norm(path[:n] - recorded_path[:n] - shift, axis=1).max(initial=0.0))
+    n = min(len(replay.hand_pos), len(recorded_path))
+    deviation = np.linalg.norm(replay.hand_pos[:n] - recorded_path[:n] - shift, axis=1)
+    diverged = first_divergence(episode.events, replay.events)
+    before = deviation if diverged is None else deviation[replay.frame_index[:n] < diverged.frame_index]
     return Rejudged(
-        episode_id, meta.player, result_text(meta.results), result_text(replayed), offset, deviation
+        episode_id,
+        meta.player,
+        result_text(meta.results),
+        result_text(replay.results),
+        offset,
+        float(deviation.max(initial=0.0)),
+        float(before.max(initial=0.0)),
+        None if diverged is None else diverged.t,
     )
 
 
@@ -142,11 +181,12 @@ def summary_lines(rejudged: Sequence[Rejudged]) -> list[str]:
     lines = [f"{k} of {n} episode(s) judged differently ({k / max(n, 1):.1%})"]
     for name, group in (("all", rejudged), ("changed", [r for r in rejudged if r.changed])):
         if group:
-            mm = np.array([r.path_deviation for r in group]) * 1e3
-            lines.append(
-                f"hand path's deviation from the recorded one, mm ({name}): "
-                f"median {np.median(mm):.3f}, largest {mm.max():.3f}"
-            )
+            for what, attr in (("", "path_deviation"), (" until the events diverged", "deviation_before")):
+                mm = np.array([getattr(r, attr) for r in group]) * 1e3
+                lines.append(
+                    f"hand path's deviation from the recorded one{what}, mm ({name}): "
+                    f"median {np.median(mm):.3f}, largest {mm.max():.3f}"
+                )
     lines += [
         "",
         "| recorded | episodes | changed |",

@@ -7,9 +7,9 @@ import pytest
 from factories import make_events, make_frames, make_meta
 
 from server.cli import main
-from server.rejudge import Rejudged, offsets, summary_lines
+from server.rejudge import Rejudged, first_divergence, offsets, summary_lines
 from server.store import EpisodeWriter, Store
-from sim.episode import EpisodeStatus
+from sim.episode import EpisodeStatus, Event, EventKind
 from sim.players.session import play_scripted_episode
 
 
@@ -51,7 +51,8 @@ def test_an_unchanged_replay_judges_the_episode_as_recorded(flip_store, capsys):
     row = _rows(out)[episode_id]
     # the kitchen is deterministic: the recorded commands (their quaternions normalised again, which
     # can move a last bit) move the hand along the recorded path to well under a micrometre
-    assert row[2:5] == ["0.000", recorded, recorded]
+    # and its events come at the same frames as the recorded ones: they never diverge
+    assert row[2:7] == ["0.000", "0.000", "-", recorded, recorded]
     assert "0 of 1 episode(s) judged differently (0.0%)" in out
 
 
@@ -62,11 +63,14 @@ def test_an_offset_reaches_the_physics(flip_store, capsys):
     assert main(["episodes", "rejudge", episode_id, "--offset-mm", "300"]) == 0
     out = capsys.readouterr().out
     row = _rows(out)[episode_id]
-    assert row[3] == recorded and row[4] != recorded and row[-1] == "(changed)"
-    # the hand no longer follows its recorded path shifted by 30 cm: it pushes against the scene
+    assert row[5] == recorded and row[6] != recorded and row[-1] == "(changed)"
+    # the hand no longer follows its recorded path shifted by 30 cm: it pushes against the scene,
+    # and its events diverge from the recorded ones (the grasp comes elsewhen or never)
     assert float(row[2]) > 1.0
+    assert row[4] != "-" and float(row[4]) >= 0.0
+    assert float(row[3]) <= float(row[2])
     assert "1 of 1 episode(s) judged differently (100.0%)" in out
-    assert f"| {recorded} | {row[4]} | 1 |" in out
+    assert f"| {recorded} | {row[6]} | 1 |" in out
 
 
 @pytest.mark.parametrize(
@@ -107,16 +111,51 @@ def test_offsets_have_the_length_asked_for_and_depend_only_on_the_seed_and_the_p
 
 def test_the_summary_counts_changes_by_recorded_result():
     def r(recorded, replayed):
-        return Rejudged("e", "p", recorded, replayed, (0.0, 0.0, 0.0), 1e-4 if recorded == replayed else 3e-4)
+        if recorded == replayed:
+            return Rejudged("e", "p", recorded, replayed, (0.0, 0.0, 0.0), 1e-4, 1e-4, None)
+        return Rejudged("e", "p", recorded, replayed, (0.0, 0.0, 0.0), 3e-4, 2e-5, 1.5)
 
     lines = summary_lines(
         [r("pour:ok", "pour:ok"), r("pour:ok", "pour:spilled"), r("pour:too_much", "pour:ok")]
     )
     assert lines[0] == "2 of 3 episode(s) judged differently (66.7%)"
     assert lines[1] == "hand path's deviation from the recorded one, mm (all): median 0.300, largest 0.300"
+    assert lines[2] == (
+        "hand path's deviation from the recorded one until the events diverged, mm (all): "
+        "median 0.020, largest 0.100"
+    )
     assert (
-        lines[2] == "hand path's deviation from the recorded one, mm (changed): median 0.300, largest 0.300"
+        lines[3] == "hand path's deviation from the recorded one, mm (changed): median 0.300, largest 0.300"
+    )
+    assert lines[4] == (
+        "hand path's deviation from the recorded one until the events diverged, mm (changed): "
+        "median 0.020, largest 0.020"
     )
     assert "| pour:ok | 2 | 1 (50.0%) |" in lines
     assert "| pour:too_much | 1 | 1 (100.0%) |" in lines
     assert "| pour:ok | pour:spilled | 1 |" in lines
+
+
+def test_the_events_diverge_at_the_first_kind_or_frame_that_differs():
+    def ev(kind, frame):
+        return Event(kind, frame / 60.0, frame, {"n": frame})
+
+    recorded = [
+        ev(EventKind.CUP_GRASPED, 10),
+        ev(EventKind.POUR_STARTED, 90),
+        ev(EventKind.CUP_RELEASED, 300),
+    ]
+    # event data may differ (particle counts); kinds and frames agree
+    same = [Event(e.kind, e.t, e.frame_index, {"n": -1}) for e in recorded]
+    assert first_divergence(recorded, same) is None
+    # a pour that starts a frame sooner diverges there, whichever list has it
+    sooner = [recorded[0], ev(EventKind.POUR_STARTED, 89), recorded[2]]
+    assert first_divergence(recorded, sooner) == sooner[1]
+    assert first_divergence(sooner, recorded) == sooner[1]
+    # another kind at the same frame
+    spill = [recorded[0], ev(EventKind.BATTER_SPILLED, 90), recorded[2]]
+    assert first_divergence(recorded, spill).frame_index == 90
+    # one list goes on where the other ended
+    assert first_divergence(recorded[:2], recorded) == recorded[2]
+    assert first_divergence(recorded, recorded[:1]) == recorded[1]
+    assert first_divergence([], []) is None
