@@ -65,7 +65,7 @@ def test_an_offset_reaches_the_physics(flip_store, capsys):
     row = _rows(out)[episode_id]
     assert row[5] == recorded and row[6] != recorded and row[-1] == "(changed)"
     # the hand no longer follows its recorded path shifted by 30 cm: it pushes against the scene,
-    # and its events diverge from the recorded ones (the grasp comes elsewhen or never)
+    # and its events diverge from the recorded ones (a clamped target, a grasp elsewhere or never)
     assert float(row[2]) > 1.0
     assert row[4] != "-" and float(row[4]) >= 0.0
     assert float(row[3]) <= float(row[2])
