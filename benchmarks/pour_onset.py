@@ -11,7 +11,7 @@ approach. This measures, under the evaluation's grouped split (each player style
    on that frame of the other styles' segments (ROC AUC, and false alarms / recall at p > 0.5);
 3. a window detector: one forest of the served detectors' size trained on the failures' frames
    from 1 s before the pour's start to 0.25 s after it (up to the failure event) against every frame
-   of the successes, run over each held-out segment frame by frame as an online detector (the first
+   of the successes (the classes weighted equally), run over each held-out segment frame by frame as an online detector (the first
    frame whose failure probability exceeds the threshold);
 4. with ``--detector``, the same for the online detector of eq. 10 with the packaged pour model's
    options (``--frame-stride 2 --selection auc --elapsed-time``), side by side: its score's AUC at
@@ -33,6 +33,7 @@ import numpy as np
 from sklearn.ensemble import RandomForestClassifier
 from sklearn.metrics import roc_auc_score
 
+from predictor.detectors import DetectorParams, make_detector
 from predictor.evaluation import outer_folds
 from predictor.features import segment_features, with_elapsed_time
 from predictor.segmentation import SegmentRecord, extract_segments
@@ -82,6 +83,7 @@ def load_pours(store_url: str, datasets: list[str]) -> tuple[list[Pour], int]:
         if not 0 <= start < seg.n_frames:
             left_out += 1
             continue
+        # the predictor's default causal filter: 9 frames, degree 2
         raw = segment_features(seg.pos, seg.euler, seg.rate_hz, 9, 2)
         pours.append(Pour(seg, start, with_elapsed_time(raw, seg.rate_hz)))
     return pours, left_out
@@ -123,9 +125,7 @@ def window_scores(pours: list[Pour], folds) -> list[np.ndarray]:
             xs.append(frames)
             ys.append(np.full(len(frames), p.segment.failed))
         X, y = np.concatenate(xs), np.concatenate(ys)
-        forest = RandomForestClassifier(
-            12, criterion="entropy", max_depth=10, min_weight_fraction_leaf=0.002, random_state=0, n_jobs=-1
-        ).fit(X, y, sample_weight=balanced_weights(y))
+        forest = make_detector("forest", DetectorParams()).fit(X, y, sample_weight=balanced_weights(y))
         for i in test:
             scores[i] = forest.predict_proba(pours[i].features)[:, 1]
     return scores
