@@ -76,6 +76,7 @@ def load_pours(store_url: str, datasets: list[str]) -> tuple[list[Pour], int]:
     finally:
         store.close()
     by_id = {e.meta.episode_id: e for e in episodes}
+    defaults = OutcomePredictor()  # the frames are filtered as the predictor filters them
     pours, left_out = [], 0
     for seg in extract_segments(episodes, "pour", group_key="style", skip_short=True):
         starts = [e.frame_index for e in by_id[seg.episode_id].events if e.kind is EventKind.POUR_STARTED]
@@ -83,8 +84,7 @@ def load_pours(store_url: str, datasets: list[str]) -> tuple[list[Pour], int]:
         if not 0 <= start < seg.n_frames:
             left_out += 1
             continue
-        # the predictor's default causal filter: 9 frames, degree 2
-        raw = segment_features(seg.pos, seg.euler, seg.rate_hz, 9, 2)
+        raw = segment_features(seg.pos, seg.euler, seg.rate_hz, defaults.window, defaults.polyorder)
         pours.append(Pour(seg, start, with_elapsed_time(raw, seg.rate_hz)))
     return pours, left_out
 
