@@ -16,6 +16,7 @@ from scipy.stats import norm
 
 from predictor import OutcomePredictor, default_model_path, extract_segments, load_detector
 from predictor.features import CausalFeatureFilter
+from predictor.online import ONSET_STATE
 from predictor.synthetic import make_dataset
 
 
@@ -48,7 +49,10 @@ def main() -> None:
         if packaged is None:
             continue
         default = load_detector(packaged)
-        kinds = ", ".join(f"{k}@{s + 1}" for k, s in zip(default.kinds, default.states, strict=True))
+        kinds = ", ".join(
+            f"{k}@{'onset' if s == ONSET_STATE else s + 1}"
+            for k, s in zip(default.kinds, default.states, strict=True)
+        )
         extra = " + elapsed time" if default.elapsed_time else ""
         phase_frames = [
             (p, e)

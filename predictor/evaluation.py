@@ -336,7 +336,9 @@ def cross_validate(
             continue
         flat = OutcomePredictor(**{**params, "time_prior": False}).fit(train_segs)
         _record_fold(results["no_time_prior"], flat, test, test_segs)
-        plain = OutcomePredictor(**{**params, "use_hmm": False, "vote": NO_HMM_VOTE}).fit(train_segs)
+        # without the alignment there is no time prior, and the onset window needs the HMM's company
+        plain_params = {**params, "use_hmm": False, "vote": NO_HMM_VOTE, "onset_window": None}
+        plain = OutcomePredictor(**plain_params).fit(train_segs)
         _record_fold(results["no_hmm"], plain, test, test_segs)
         hmm_keys = (
             "n_states",

@@ -31,6 +31,12 @@ from predictor.features import N_FEATURES, CausalFeatureFilter
 
 VOTES = ("hard", "soft")
 
+NO_STATE = -1
+"""A served detector's state when it has none (the no-alignment baseline)."""
+ONSET_STATE = -2
+"""A served detector's state when it was trained on the onset window
+(:class:`predictor.training.OutcomePredictor`'s ``onset_window``)."""
+
 
 def time_weights(
     n_frames: int, mu: np.ndarray, sigma: float, acc: np.ndarray, time_prior: bool = True
@@ -91,7 +97,8 @@ class DetectorSpec:
 
     ``mean``/``scale`` ``(18,)`` standardise the features (``(19,)`` with ``elapsed_time``: the
     seconds since the segment's first frame appended, :func:`predictor.features.with_elapsed_time`);
-    ``evaluators`` are the frame classifiers with their ``kinds`` and ``states``; ``acc`` ``(N,)``
+    ``evaluators`` are the frame classifiers with their ``kinds`` and ``states`` (0-based HMM
+    states, :data:`ONSET_STATE` or :data:`NO_STATE`: for reports, the score does not read them); ``acc`` ``(N,)``
     their accuracies; ``mu`` ``(N,)`` frames and ``sigma`` frames the time prior; ``threshold`` in the
     score's units (1/frames with the prior).
     """

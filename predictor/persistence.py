@@ -19,7 +19,7 @@ import numpy as np
 from predictor.defaults import default_model_path, packaged_model_file
 from predictor.fast_trees import FastForest, FastGaussianNB
 from predictor.online import DetectorSpec
-from predictor.training import OutcomePredictor
+from predictor.training import OutcomePredictor, state_key
 
 FORMAT_NAME = "pancake-kitchen-outcome-detector"
 FORMAT_VERSION = 1
@@ -50,10 +50,10 @@ def model_card(
         "training_episode_ids": list(model.train_ids_),
         "n_training_segments": len(model.train_ids_),
         "params": {k: list(v) if isinstance(v, tuple) else v for k, v in model.get_params().items()},
-        "states": [None if s is None else int(s) for s in model.states_],
+        "states": [state_key(s) for s in model.states_],
         "separability": sep,
         "detectors": [
-            {"state": None if s is None else int(s), "kind": k, "accuracy": float(a)}
+            {"state": state_key(s), "kind": k, "accuracy": float(a)}
             for (s, k, _), a in zip(model.detectors_, model.acc_, strict=True)
         ],
         "time_prior": {

@@ -12,7 +12,7 @@ import numpy as np
 from predictor.evaluation import PAPER_TABLE_I, Evaluation
 from predictor.plots import plot_confusion, plot_lead_times, plot_roc, plot_state_scatter, plot_trajectory
 from predictor.segmentation import SegmentRecord
-from predictor.training import OutcomePredictor
+from predictor.training import OutcomePredictor, state_name
 
 METHOD_TITLES = {
     "hmm_detector": "HMM-aligned detectors, eq. 10 (paper's method)",
@@ -232,13 +232,13 @@ def write_report(
             f"- HMM: {full_model.n_states} states, expected durations (frames) "
             f"{', '.join(f'{d:.1f}' for d in full_model.hmm_.expected_durations_[:-1])}, last state absorbing",
             f"- separability per state: {', '.join(f'{v:.2f}' for v in sep)}; chosen states "
-            f"{', '.join(str(s + 1) for s in full_model.states_)} (1-based)",
+            f"{', '.join(state_name(s) for s in full_model.states_)} (1-based)",
         ]
     ranked_by = "ROC AUC" if full_model.selection == "auc" else "balanced accuracy"
     lines += [
         "- detectors (state, kind, grouped-CV accuracy): "
         + "; ".join(
-            f"{'-' if s is None else s + 1} {k} {a:.3f}"
+            f"{state_name(s)} {k} {a:.3f}"
             for (s, k, _), a in zip(full_model.detectors_, full_model.acc_, strict=True)
         ),
         (

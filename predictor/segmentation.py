@@ -35,6 +35,16 @@ FAILURE_EVENTS: dict[Phase, tuple[EventKind, ...]] = {
 """Events that mark the moment a phase visibly fails; detection lead time is measured to the first
 of them in the segment (when a failed segment has none, to the segment's end)."""
 
+ONSET_EVENTS: dict[Phase, EventKind] = {
+    Phase.POUR: EventKind.POUR_STARTED,
+    Phase.FLIP: EventKind.BLADE_UNDER_PANCAKE,
+}
+"""The event at which each phase's action begins in earnest: the cup starts to pour, the blade gets
+under the pancake. Spills and misses are decided a fraction of a second after the pour starts
+(``benchmarks/pour_onset.py``), so a detector trained on the frames around it
+(:class:`predictor.training.OutcomePredictor`'s ``onset_window``) learns what the approach to a failed
+pour looks like. Only training reads it: online, the detector sees poses alone."""
+
 
 class EpisodeLike(Protocol):
     """What the predictor needs of an episode (the store's ``StoredEpisode`` satisfies it)."""
@@ -50,7 +60,9 @@ class SegmentRecord:
 
     ``pos`` ``(n, 3)`` m and ``euler`` ``(n, 3)`` rad (unwrapped) at ``rate_hz``; ``failed`` is the
     label; ``failure_frame`` is the frame of the failure event relative to ``start_frame`` (it may
-    lie after the segment's end; None for successes); ``group`` is the cross-validation group
+    lie after the segment's end; None for successes); ``onset_frame`` is the frame of the phase's first
+    :data:`ONSET_EVENTS` event inside the segment, relative to ``start_frame`` (None when the segment
+    holds none); ``group`` is the cross-validation group
     (player style or player), never shared between training and test folds; ``dataset`` the
     dataset its episode was recorded for.
     """
@@ -67,6 +79,7 @@ class SegmentRecord:
     failure_frame: int | None
     player_params: Mapping[str, Any] = field(default_factory=dict)
     dataset: str = ""
+    onset_frame: int | None = None
 
     @property
     def n_frames(self) -> int:
@@ -146,6 +159,11 @@ def extract_segments(
                 e.frame_index for e in episode.events if e.kind in kinds and e.frame_index >= seg.start_frame
             ]
             failure_frame = (min(marks) if marks else seg.end_frame) - seg.start_frame
+        onsets = [
+            e.frame_index
+            for e in episode.events
+            if e.kind is ONSET_EVENTS[phase] and seg.start_frame <= e.frame_index < seg.end_frame
+        ]
         records.append(
             SegmentRecord(
                 episode_id=meta.episode_id,
@@ -160,6 +178,7 @@ def extract_segments(
                 failure_frame=failure_frame,
                 player_params=dict(meta.player_params),
                 dataset=meta.dataset,
+                onset_frame=min(onsets) - seg.start_frame if onsets else None,
             )
         )
     return records

@@ -12,7 +12,9 @@ Failures deviate early, in sub-motion 1 and 2: the blade (or cup) angle is off b
 ``tilt_error_rad`` in ``ay`` and the sub-motion 2 is faster by ``speed_factor``; the failure event
 (pancake off the griddle / batter spilled) follows sub-motion 2. The deviations are recorded in
 ``meta.player_params`` (``tilt_error_rad``, ``speed_factor``, ``tempo``, ``style``), the hidden
-parameters an oracle may read.
+parameters an oracle may read. The onset event (:data:`predictor.segmentation.ONSET_EVENTS`) comes
+where the kitchen's would: the pour starts as the cup's tilt begins (sub-motion 2), the blade is
+under the pancake as the slide ends (sub-motion 3 begins).
 """
 
 from __future__ import annotations
@@ -64,6 +66,8 @@ _KEYS = {
 _MEAN_DURATIONS_S = (0.6, 0.7, 0.7, 0.5, 0.6)
 _FAILURE = {Phase.FLIP: FailureKind.PUSHED_OFF, Phase.POUR: FailureKind.SPILLED}
 _FAILURE_EVENT = {Phase.FLIP: EventKind.PANCAKE_OFF_GRIDDLE, Phase.POUR: EventKind.BATTER_SPILLED}
+_ONSET = {Phase.FLIP: (EventKind.BLADE_UNDER_PANCAKE, 3), Phase.POUR: (EventKind.POUR_STARTED, 2)}
+"""Per phase, the onset event and the sub-motion it opens."""
 _BOUNDS = {
     Phase.FLIP: (EventKind.SPATULA_GRASPED, EventKind.SPATULA_RELEASED, HeldObject.SPATULA),
     Phase.POUR: (EventKind.CUP_GRASPED, EventKind.CUP_RELEASED, HeldObject.CUP),
@@ -167,15 +171,18 @@ def make_episode(
             )
         )
     n = len(frames)
+    onset_kind, onset_motion = _ONSET[phase]
+    onset = grasp + 1 + int(n_sub[:onset_motion].sum())
     events = [
         Event(EventKind.EPISODE_STARTED, 0.0, 0),
         Event(start_kind, grasp / rate_hz, grasp),
+        Event(onset_kind, onset / rate_hz, onset),
         Event(end_kind, release / rate_hz, release),
         Event(EventKind.EPISODE_ENDED, (n - 1) / rate_hz, n - 1),
     ]
     if failed:
         mark = grasp + 1 + int(n_sub[:3].sum()) + 3
-        events.insert(2, Event(_FAILURE_EVENT[phase], mark / rate_hz, mark, {"synthetic": True}))
+        events.insert(3, Event(_FAILURE_EVENT[phase], mark / rate_hz, mark, {"synthetic": True}))
     result = PhaseResult(phase, Outcome.FAILED if failed else Outcome.OK, _FAILURE[phase] if failed else None)
     meta = EpisodeMeta(
         episode_id=episode_id or new_episode_id(),

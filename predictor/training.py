@@ -22,6 +22,14 @@ cross-validation:
   which one wins changes with the forests' seed. The AUC scores the whole ranking, without a
   threshold, and varies less with the seed; on the flip it did not do better, so it is an option.
 
+With ``onset_window`` the candidates get one more, the *onset window*: the frames around each
+segment's onset event (:data:`predictor.segmentation.ONSET_EVENTS`, the pour's start), a hard window
+standing for a state's posterior. Its detectors learn the failures' frames in the window against all
+success frames, weighted as a state's are, and vote in eq. 10 at the mean time of the training
+segments' windows. The HMM's states are where the left-to-right model puts its boundaries, not
+where the outcome is decided: a pour's spill follows the pour's start within a fraction of a second,
+wherever the start falls in the state that holds it (``benchmarks/pour_onset.py``).
+
 Failed segments teach the separability and the detectors only their frames before the failure event
 (``learn_until_failure``), so the detectors learn what precedes a failure rather than what it looks
 like once it happened. The scaler, the HMM, the candidate states and the tree's pruning strength are
@@ -52,7 +60,7 @@ from predictor.detectors import (
 )
 from predictor.fast_trees import fast_evaluator
 from predictor.features import segment_features, with_elapsed_time
-from predictor.online import VOTES, DetectorSpec, eq10_scores
+from predictor.online import NO_STATE, ONSET_STATE, VOTES, DetectorSpec, eq10_scores
 from predictor.segmentation import SegmentRecord
 from predictor.separability import Separability, choose_states, state_separability
 
@@ -80,6 +88,42 @@ def check_training_segments(segments: Sequence[SegmentRecord]) -> None:
     groups = {s.group for s in segments}
     if len(groups) < 2:
         raise ValueError(f"grouped cross-validation needs >= 2 groups (player styles), got {sorted(groups)}")
+
+
+ONSET = "onset"
+"""The onset window's name among the chosen states (``states_``, ``cv_grid_``, the model card)."""
+
+State = int | str | None
+"""A detector's state: an HMM state (0-based), :data:`ONSET`, or None (the no-alignment baseline)."""
+
+
+def state_name(state: State) -> str:
+    """How reports print a state: 1-based like the paper, ``onset``, or ``-`` for none."""
+    if state is None:
+        return "-"
+    return ONSET if state == ONSET else str(int(state) + 1)
+
+
+def state_key(state: State) -> int | str | None:
+    """A state as JSON data: the 0-based HMM state, ``"onset"`` or None."""
+    return state if state is None or state == ONSET else int(state)
+
+
+def spec_state(state: State) -> int:
+    """A state as the served detector's integer (:class:`predictor.online.DetectorSpec`)."""
+    if state is None:
+        return NO_STATE
+    return ONSET_STATE if state == ONSET else int(state)
+
+
+def onset_membership(n_frames: int, onset_frame: int | None, window: tuple[int, int]) -> np.ndarray:
+    """The onset window as a state's posterior ``(n_frames, 1)``: 1 on the frames ``onset_frame +
+    window[0] .. onset_frame + window[1]`` (inclusive, clipped to the segment), 0 elsewhere and
+    everywhere when the segment has no onset."""
+    member = np.zeros((n_frames, 1))
+    if onset_frame is not None:
+        member[max(0, onset_frame + window[0]) : max(0, onset_frame + window[1] + 1), 0] = 1.0
+    return member
 
 
 SELECTIONS = ("balanced_accuracy", "auc")
@@ -135,8 +179,9 @@ class OutcomePredictor(BaseEstimator):
     detector_kinds : detector kinds per chosen state, a subset of
         :data:`~predictor.detectors.DETECTOR_KINDS` (default ``("tree", "nb", "forest")``; ``"j48"``
         is Weka's J48 and needs Java to train).
-    max_states, min_separability : at most how many states get detectors, and the separability a
-        state needs to be a candidate (the set is chosen by inner grouped CV).
+    max_states, min_separability : at most how many HMM states get detectors, and the separability a
+        state needs to be a candidate (the set is chosen by inner grouped CV). The onset window
+        comes on top; ``max_states=0`` with an ``onset_window`` leaves it alone.
     gamma_floor : failure frames with a smaller posterior of the state are left out.
     use_hmm : False gives the baseline without alignment: detectors on all failure frames, no time prior.
     selection : how the inner CV ranks the combinations of states, anchor and sigma:
@@ -150,6 +195,9 @@ class OutcomePredictor(BaseEstimator):
         this fraction of the successes (:func:`best_threshold`; None: no bound, the best balanced
         accuracy). Choosing the structure under the bound would favour models that merely score the
         successes low, not those that rank failures above them.
+    onset_window : ``(start, end)`` s relative to the onset event, or None: the onset window becomes
+        one more candidate state (see the module docstring). Needs the HMM; segments without an
+        onset event teach it only their success frames.
     vote : ``"hard"`` (0/1, the paper's) or ``"soft"`` (failure probability) per detector.
     time_prior : eq. 9's Gaussian time weight around each state's expected time (the paper's). False
         replaces it by 1, the limit of a wide sigma: the chosen states' detectors then vote with their
@@ -166,8 +214,10 @@ class OutcomePredictor(BaseEstimator):
         fire once the failure is visible, after the fact, and the states after the event look
         separable for the same reason. Successes always contribute every frame.
 
-    Fitted attributes end in ``_``: ``scaler_``, ``hmm_``, ``separability_``, ``states_`` (chosen),
-    ``detectors_`` (list of ``(state, kind, estimator)``), ``acc_``, ``anchor_``, ``sigma_`` (frames),
+    Fitted attributes end in ``_``: ``scaler_``, ``hmm_``, ``separability_``, ``states_`` (chosen:
+    0-based HMM states, :data:`ONSET`, or None without the HMM), ``onset_time_`` (frames, the onset
+    window's mean time ``t``; NaN without ``onset_window``), ``detectors_`` (list of ``(state, kind,
+    estimator)``), ``acc_``, ``anchor_``, ``sigma_`` (frames),
     ``mu_`` (frames), ``threshold_``, ``cv_grid_``, ``cv_balanced_accuracy_``, ``train_ids_``,
     ``phase_``, ``rate_hz_``.
     """
@@ -198,6 +248,7 @@ class OutcomePredictor(BaseEstimator):
         selection: str = "balanced_accuracy",
         elapsed_time: bool = False,
         time_prior: bool = True,
+        onset_window: tuple[float, float] | None = None,
     ) -> None:
         self.n_states = n_states
         self.n_iter = n_iter
@@ -223,6 +274,7 @@ class OutcomePredictor(BaseEstimator):
         self.selection = selection
         self.elapsed_time = elapsed_time
         self.time_prior = time_prior
+        self.onset_window = onset_window
 
     # --- validation -------------------------------------------------------------------------------
 
@@ -241,6 +293,16 @@ class OutcomePredictor(BaseEstimator):
         check_false_alarm_budget(self.false_alarm_budget)
         if self.selection not in SELECTIONS:
             raise ValueError(f"selection: must be one of {SELECTIONS}, got {self.selection!r}")
+        if not isinstance(self.max_states, int) or self.max_states < int(self.onset_window is None):
+            raise ValueError(
+                f"max_states: an integer >= 1 (>= 0 with an onset_window), got {self.max_states!r}"
+            )
+        if self.onset_window is not None:
+            window = tuple(self.onset_window)
+            if len(window) != 2 or not all(np.isfinite(window)) or window[0] > window[1]:
+                raise ValueError(f"onset_window: (start, end) s with start <= end, got {self.onset_window!r}")
+            if not self.use_hmm:
+                raise ValueError("onset_window: a candidate beside the HMM's states; needs use_hmm")
 
     # --- features ---------------------------------------------------------------------------------
 
@@ -296,6 +358,26 @@ class OutcomePredictor(BaseEstimator):
         else:
             self.hmm_, self.separability_, gammas, candidates = None, None, None, (None,)
 
+        self.onset_time_ = float("nan")
+        sources: list[tuple[State, list[np.ndarray] | None, int | None, float]] = [
+            (state, gammas, state, self.gamma_floor) for state in candidates if self.max_states > 0
+        ]  # (state, its posteriors per segment, their column, the floor of a failure frame's weight)
+        if self.onset_window is not None:
+            window = (
+                round(self.onset_window[0] * self.rate_hz_),
+                round(self.onset_window[1] * self.rate_hz_),
+            )
+            members = [
+                onset_membership(s.n_frames, s.onset_frame, window)[:c]
+                for s, c in zip(segments, cut, strict=True)
+            ]
+            onsets = [s.onset_frame for s in segments if s.onset_frame is not None]
+            if not onsets:
+                raise ValueError("onset_window: no training segment holds its phase's onset event")
+            # t counts frames from 1 (eq. 10): the window's mean time over the training segments
+            self.onset_time_ = float(np.mean(onsets)) + 1.0 + 0.5 * (window[0] + window[1])
+            sources.append((ONSET, members, 0, 0.5))
+
         params = DetectorParams(
             tree_min_leaf_fraction=self.tree_min_leaf_fraction,
             forest_n_estimators=self.forest_n_estimators,
@@ -304,10 +386,13 @@ class OutcomePredictor(BaseEstimator):
         )
         seg_folds = group_folds(groups, self.cv_splits)
         units = []  # (state, kind, unfitted estimator, training set, frame folds)
-        for state in candidates:
-            data = state_training_set(
-                learn, gammas, failed, groups, state, self.gamma_floor, self.frame_stride
-            )
+        for state, weights, column, floor in sources:
+            try:
+                data = state_training_set(learn, weights, failed, groups, column, floor, self.frame_stride)
+            except ValueError as err:
+                if state != ONSET:
+                    raise
+                raise ValueError(f"onset_window {self.onset_window!r} s: {err}") from None
             frame_folds = [
                 (np.flatnonzero(np.isin(data.segment, tr)), np.flatnonzero(np.isin(data.segment, te)))
                 for tr, te in seg_folds
@@ -352,22 +437,27 @@ class OutcomePredictor(BaseEstimator):
             return estimator.predict(X).astype(np.float64)
         return estimator.predict_proba(X)[:, 1]
 
-    def _state_subsets(self, unit_states: list[int | None]) -> list[tuple[int | None, ...]]:
-        """The candidate state sets: every non-empty set of at most ``max_states`` candidate states."""
+    def _state_subsets(self, unit_states: list[State]) -> list[tuple[State, ...]]:
+        """The candidate state sets: every set of at most ``max_states`` candidate HMM states, each
+        also with the onset window when it is a candidate; non-empty. Those without it come first,
+        so that ties go to the paper's detectors."""
         states = list(dict.fromkeys(unit_states))
         if self.hmm_ is None:
             return [tuple(states)]
-        return [
+        hmm_states = [s for s in states if s != ONSET]
+        combos = [
             combo
-            for size in range(1, min(self.max_states, len(states)) + 1)
-            for combo in itertools.combinations(states, size)
+            for size in range(min(self.max_states, len(hmm_states)) + 1)
+            for combo in itertools.combinations(hmm_states, size)
         ]
+        with_onset = [(*combo, ONSET) for combo in combos] if ONSET in states else []
+        return [combo for combo in combos if combo] + with_onset
 
     def _choose_time_prior(
         self,
         oof_votes: list[np.ndarray],
         failed: np.ndarray,
-        unit_states: list[int | None],
+        unit_states: list[State],
         acc: np.ndarray,
     ) -> np.ndarray:
         """Choose the states, anchor and sigma with the best inner-CV ``selection`` score of eq. 10
@@ -382,10 +472,9 @@ class OutcomePredictor(BaseEstimator):
         else:
             base = float(np.mean(self.hmm_.expected_durations_[:-1]))
             priors = [(a, f * base) for a in self.anchors for f in self.sigma_factors]
-        unit_states_arr = np.array([-1 if s is None else s for s in unit_states])
         best = None
         for subset in self._state_subsets(unit_states):
-            cols = np.flatnonzero(np.isin(unit_states_arr, [-1 if s is None else s for s in subset]))
+            cols = np.array([j for j, s in enumerate(unit_states) if s in subset])
             for anchor, sigma in priors:
                 mu = self._anchor_times(anchor, [unit_states[j] for j in cols])
                 maxima = np.array(
@@ -398,7 +487,7 @@ class OutcomePredictor(BaseEstimator):
                 auc = float(roc_auc_score(failed, maxima))
                 grid.append(
                     {
-                        "states": [None if s is None else int(s) for s in subset],
+                        "states": [state_key(s) for s in subset],
                         "anchor": anchor,
                         "sigma": sigma,
                         "threshold": th,
@@ -421,11 +510,12 @@ class OutcomePredictor(BaseEstimator):
         """Whether eq. 10 weighs the votes by the time prior: only with the HMM and ``time_prior``."""
         return self.hmm_ is not None and bool(self.time_prior)
 
-    def _anchor_times(self, anchor: str | None, states: Sequence[int | None]) -> np.ndarray:
+    def _anchor_times(self, anchor: str | None, states: Sequence[State]) -> np.ndarray:
+        """Each state's mean time ``t`` (frames) under ``anchor``; the onset window's has one time."""
         if self.hmm_ is None or anchor is None:
             return np.zeros(len(states))
         times = self.hmm_.anchors(anchor)
-        return np.array([times[state] for state in states])
+        return np.array([self.onset_time_ if state == ONSET else times[state] for state in states])
 
     def _mu_for(self, anchor: str | None) -> np.ndarray:
         return self._anchor_times(anchor, [state for state, _, _ in self.detectors_])
@@ -454,7 +544,7 @@ class OutcomePredictor(BaseEstimator):
             scale=self.scaler_.scale_.copy(),
             evaluators=[fast_evaluator(est) for _, _, est in self.detectors_],
             kinds=[kind for _, kind, _ in self.detectors_],
-            states=[-1 if state is None else int(state) for state, _, _ in self.detectors_],
+            states=[spec_state(state) for state, _, _ in self.detectors_],
             acc=self.acc_.copy(),
             mu=self.mu_.copy(),
             sigma=float(self.sigma_),

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import shlex
 import sys
 from pathlib import Path
@@ -24,7 +25,7 @@ from predictor import OutcomePredictor, cross_validate, save_model, write_report
 from predictor.detectors import DEFAULT_DETECTOR_KINDS, DETECTOR_KINDS, check_detector_kinds
 from predictor.evaluation import SPLITS
 from predictor.segmentation import SegmentRecord
-from predictor.training import SELECTIONS
+from predictor.training import SELECTIONS, state_name
 from server.export import read_parquet_export
 from server.settings import Settings
 from server.store import Store
@@ -72,6 +73,12 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
         help="give the HMM and the detectors the seconds since the segment's first frame as a 19th feature",
     )
     parser.add_argument(
+        "--onset-window",
+        type=_onset_window,
+        help="START,END s around the phase's onset event (the pour's start, the blade under the "
+        "pancake): train detectors on the failures' frames there as one more candidate state",
+    )
+    parser.add_argument(
         "--false-alarm-budget",
         type=float,
         help="the threshold catching the most failures among those alarming on at most this fraction "
@@ -86,6 +93,16 @@ def _dataset_names(text: str) -> tuple[str, ...]:
             f"one dataset name or several distinct ones, comma-separated, got {text!r}"
         )
     return names
+
+
+def _onset_window(text: str) -> tuple[float, float]:
+    try:
+        start, end = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"START,END in seconds, got {text!r}") from None
+    if not (math.isfinite(start) and math.isfinite(end) and start <= end):
+        raise argparse.ArgumentTypeError(f"START,END in seconds with START <= END, got {text!r}")
+    return start, end
 
 
 def _detector_kinds(text: str) -> tuple[str, ...]:
@@ -110,6 +127,7 @@ def _params(args: argparse.Namespace) -> dict:
         "false_alarm_budget": args.false_alarm_budget,
         "selection": args.selection,
         "elapsed_time": args.elapsed_time,
+        "onset_window": args.onset_window,
     }
 
 
@@ -138,7 +156,7 @@ def run_train(args: argparse.Namespace) -> int:
     out = args.out or Settings().data_dir / "models" / f"{args.phase}.npz"
     path = save_model(model, Path(out), card)
     print(
-        f"wrote {path}: states {[s + 1 for s in model.states_ if s is not None]}, "
+        f"wrote {path}: states {', '.join(state_name(s) for s in model.states_)}, "
         f"{len(model.detectors_)} detectors, inner-CV balanced accuracy {model.cv_balanced_accuracy_:.3f}"
     )
     return 0

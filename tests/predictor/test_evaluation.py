@@ -163,6 +163,21 @@ def test_cross_validation_and_report(flip_segments, tmp_path):
         assert (tmp_path / "report" / name).stat().st_size > 1000, name
 
 
+def test_an_onset_window_reaches_the_hmm_rows_and_the_report_not_the_no_hmm_baseline(flip_segments, tmp_path):
+    """The onset window is a candidate of the HMM detector's rows; the no-alignment baseline, which
+    cannot hold it, is the same as without it."""
+    onset = {**FAST, "onset_window": (-0.5, 0.1)}
+    ev = cross_validate(flip_segments, onset, n_splits=3)
+    plain = cross_validate(flip_segments, FAST, n_splits=3)
+    np.testing.assert_array_equal(ev.methods["no_hmm"].episode_score, plain.methods["no_hmm"].episode_score)
+    full = OutcomePredictor(**onset, max_states=0).fit(flip_segments)
+    text = write_report(ev, flip_segments, full, tmp_path / "report", "synthetic").read_text()
+    assert (
+        "chosen states onset (1-based)" in text
+        and "- detectors (state, kind, grouped-CV accuracy): onset tree" in text
+    )
+
+
 def test_the_episode_split_puts_every_style_in_training(flip_segments, tmp_path):
     folds = outer_folds(flip_segments, 3, "episode")
     assert len(folds) == len(outer_folds(flip_segments, 3)) == 3
@@ -242,6 +257,7 @@ def test_evaluation_needs_three_groups(flip_segments):
 
 
 def test_cli_train_and_evaluate_on_a_store(flip_episodes, tmp_path, capsys):
+    from predictor.persistence import load_model_card
     from server.cli import main
     from server.store import Store, StoredEpisode
 
@@ -253,6 +269,12 @@ def test_cli_train_and_evaluate_on_a_store(flip_episodes, tmp_path, capsys):
     common = ["--dataset", "synthetic", "--store", url, "--phase", "flip", "--cv-splits", "2"]
     assert main(["train", *common, "--out", str(model)]) == 0
     assert model.is_file()
+    assert main(["train", *common, "--onset-window=-0.5,0.1", "--out", str(tmp_path / "onset.npz")]) == 0
+    assert load_model_card(tmp_path / "onset.npz")["params"]["onset_window"] == [-0.5, 0.1]
+    for bad in ("0.1,-0.5", "0.1", "a,b"):
+        with pytest.raises(SystemExit):
+            main(["train", *common, f"--onset-window={bad}"])
+        assert "--onset-window: START,END in seconds" in capsys.readouterr().err
     report = tmp_path / "rep"
     assert main(["evaluate", *common, "--out", str(report), "--folds", "3", "--no-baselines"]) == 0
     out = capsys.readouterr().out

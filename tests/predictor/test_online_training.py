@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 from conftest import SMALL_PARAMS
 from scipy.stats import norm
+from sklearn.base import clone
 
 from predictor.detectors import state_training_set
-from predictor.online import DetectorSpec, first_trigger
+from predictor.online import ONSET_STATE, DetectorSpec, first_trigger
 from predictor.persistence import load_detector, model_card, save_model
-from predictor.training import OutcomePredictor, best_threshold
+from predictor.training import ONSET, OutcomePredictor, best_threshold, onset_membership
 
 
 def _offline_eq10(model: OutcomePredictor, segment) -> np.ndarray:
@@ -305,3 +306,91 @@ def test_elapsed_time_is_a_19th_feature_served_online_as_offline(flip_segments, 
         )
     with pytest.raises(ValueError, match="mean"):
         dataclasses.replace(spec, elapsed_time=False)
+
+
+ONSET_WINDOW = (-0.5, 0.1)
+"""s around the flip's onset (the blade under the pancake): the synthetic failures deviate just before."""
+
+
+@pytest.fixture(scope="module")
+def onset_model(flip_segments):
+    return OutcomePredictor(**SMALL_PARAMS, onset_window=ONSET_WINDOW).fit(flip_segments)
+
+
+@pytest.fixture(scope="module")
+def onset_alone(flip_segments):
+    return OutcomePredictor(**SMALL_PARAMS, onset_window=ONSET_WINDOW, max_states=0).fit(flip_segments)
+
+
+def test_onset_membership_is_the_clipped_window_around_the_onset():
+    member = onset_membership(10, 3, (-5, 2))
+    assert member.shape == (10, 1)
+    assert member[:, 0].tolist() == [1.0] * 6 + [0.0] * 4
+    assert onset_membership(10, 8, (1, 4))[:, 0].tolist() == [0.0] * 9 + [1.0]
+    assert not onset_membership(10, None, (-5, 2)).any()
+
+
+def test_the_onset_window_is_one_more_candidate_state(onset_model, onset_alone, fitted, flip_segments):
+    """Beside the HMM's candidate sets (the same HMM, so the same sets), the onset window alone and
+    with each of them, at the training windows' mean time; with ``max_states=0``, alone."""
+    np.testing.assert_array_equal(onset_model.hmm_.transmat_, fitted.hmm_.transmat_)
+    hmm_sets = {tuple(g["states"]) for g in fitted.cv_grid_}
+    onset_sets = {tuple(g["states"]) for g in onset_model.cv_grid_}
+    assert onset_sets == hmm_sets | {(ONSET,)} | {(*s, ONSET) for s in hmm_sets}
+    rate = flip_segments[0].rate_hz
+    lo, hi = round(ONSET_WINDOW[0] * rate), round(ONSET_WINDOW[1] * rate)
+    expected = np.mean([s.onset_frame for s in flip_segments]) + 1 + (lo + hi) / 2
+    assert onset_model.onset_time_ == pytest.approx(expected)
+    assert np.isnan(fitted.onset_time_)
+    assert onset_alone.states_ == (ONSET,) and {tuple(g["states"]) for g in onset_alone.cv_grid_} == {
+        (ONSET,)
+    }
+    assert [k for _, k, _ in onset_alone.detectors_] == list(SMALL_PARAMS["detector_kinds"])
+    np.testing.assert_allclose(onset_alone.mu_, expected)
+
+
+def test_the_onset_detectors_learn_the_failures_frames_in_the_window(onset_alone, flip_segments):
+    """Their training set is a state's, with the window's indicator for the posterior: the failures'
+    frames in the window (before the failure event), every success frame, the classes balanced
+    as a state's are (the failures weigh what the successes' frames in their windows weigh)."""
+    rate = flip_segments[0].rate_hz
+    window = (round(ONSET_WINDOW[0] * rate), round(ONSET_WINDOW[1] * rate))
+    feats = [onset_alone.features(s) for s in flip_segments]
+    learn = [f[: onset_alone._learning_frames(s)] for f, s in zip(feats, flip_segments, strict=True)]
+    members = [
+        onset_membership(len(f), s.onset_frame, window) for f, s in zip(learn, flip_segments, strict=True)
+    ]
+    failed = [s.failed for s in flip_segments]
+    data = state_training_set(learn, members, failed, [s.group for s in flip_segments], 0, 0.5)
+    in_window = sum(int(m.sum()) for m, bad in zip(members, failed, strict=True) if bad)
+    assert (data.y == 1).sum() == in_window > 0
+    assert (data.y == 0).sum() == sum(len(f) for f, bad in zip(learn, failed, strict=True) if not bad)
+    _, _, forest = onset_alone.detectors_[-1]
+    refit = clone(forest).fit(data.X, data.y, sample_weight=data.w)
+    np.testing.assert_array_equal(refit.predict_proba(feats[0]), forest.predict_proba(feats[0]))
+
+
+def test_an_onset_model_serves_online_as_offline(onset_alone, flip_segments, tmp_path):
+    card = model_card(onset_alone, dataset="synthetic")
+    assert card["states"] == [ONSET] and card["params"]["onset_window"] == list(ONSET_WINDOW)
+    spec = load_detector(save_model(onset_alone, tmp_path / "onset.npz", card))
+    assert set(spec.states) == {ONSET_STATE}
+    for seg in flip_segments[:: max(1, len(flip_segments) // 6)]:
+        offline = _offline_eq10(onset_alone, seg)
+        np.testing.assert_allclose(spec.score_segment(seg.pos, seg.euler), offline, rtol=1e-9, atol=1e-15)
+
+
+def test_onset_window_guards(flip_segments):
+    for window, match in (((0.2, -0.2), "start <= end"), ((0.0, float("nan")), "start <= end")):
+        with pytest.raises(ValueError, match=match):
+            OutcomePredictor(**SMALL_PARAMS, onset_window=window).fit(flip_segments)
+    with pytest.raises(ValueError, match=r"max_states: an integer >= 1 \(>= 0 with an onset_window\), got 0"):
+        OutcomePredictor(**SMALL_PARAMS, max_states=0).fit(flip_segments)
+    with pytest.raises(ValueError, match="needs use_hmm"):
+        OutcomePredictor(**SMALL_PARAMS, onset_window=ONSET_WINDOW, use_hmm=False).fit(flip_segments)
+    no_onset = [dataclasses.replace(s, onset_frame=None) for s in flip_segments]
+    with pytest.raises(ValueError, match="no training segment holds"):
+        OutcomePredictor(**SMALL_PARAMS, onset_window=ONSET_WINDOW).fit(no_onset)
+    # a window after every failure event: the failures teach no frame there
+    with pytest.raises(ValueError, match=r"onset_window \(1\.0, 2\.0\) s: state training set"):
+        OutcomePredictor(**SMALL_PARAMS, onset_window=(1.0, 2.0)).fit(flip_segments)

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pyarrow as pa
 import pytest
 
-from predictor.segmentation import extract_segments, unwrap_sequence
+from predictor.segmentation import ONSET_EVENTS, extract_segments, unwrap_sequence
 from predictor.synthetic import SyntheticEpisode, euler_to_quat, make_episode
 from sim.episode import EventKind, Phase, quat_to_euler, unwrap_angles
 
@@ -26,6 +28,26 @@ def test_segments_match_the_events(flip_episodes, flip_segments):
         else:
             assert seg.failure_frame is None
     assert extract_segments(flip_episodes, "pour") == []
+
+
+@pytest.mark.parametrize("phase", ["pour", "flip"])
+def test_the_onset_frame_is_the_first_onset_event_inside_the_segment(phase):
+    """The onset (the pour's start, the blade under the pancake) is read from the events, relative to
+    the segment's start; an onset outside the segment or none at all gives None."""
+    ep = make_episode(phase, True, "s", np.random.default_rng(5))
+    kind = ONSET_EVENTS[Phase(phase)]
+    onset = next(e for e in ep.events if e.kind is kind)
+    (seg,) = extract_segments([ep], phase)
+    assert 0 < seg.onset_frame == onset.frame_index - seg.start_frame < seg.failure_frame
+    later = dataclasses.replace(onset, frame_index=onset.frame_index + 5)
+    twice = SyntheticEpisode(ep.meta, ep.frames, [*ep.events, later])
+    assert extract_segments([twice], phase)[0].onset_frame == seg.onset_frame
+    for events in (
+        [e for e in ep.events if e.kind is not kind],
+        [dataclasses.replace(e, frame_index=seg.start_frame - 1) if e.kind is kind else e for e in ep.events],
+    ):
+        (none,) = extract_segments([SyntheticEpisode(ep.meta, ep.frames, events)], phase)
+        assert none.onset_frame is None and none.failure_frame == seg.failure_frame
 
 
 def test_unwrap_sequence_equals_framewise_unwrap():
