@@ -24,6 +24,22 @@ METHOD_TITLES = {
 }
 
 
+def method_titles(model: OutcomePredictor) -> dict[str, str]:
+    """:data:`METHOD_TITLES` for a report on ``model``'s options: with an onset window the detector
+    rows say which candidates they hold (the HMM's states and the onset window, or the window
+    alone) and whether eq. 10 weighs time."""
+    if model.onset_window is None:
+        return METHOD_TITLES
+    which = "onset-window detectors" if model.max_states == 0 else "HMM-aligned and onset-window detectors"
+    prior = "" if model.time_prior else " without the time prior"
+    return {
+        **METHOD_TITLES,
+        "hmm_detector": f"{which}, eq. 10{prior}",
+        "weka_j48": f"{which} with Weka's J48 as the tree, eq. 10{prior} (the paper's toolkit)",
+        "no_time_prior": f"{which} without the time prior, eq. 10 with N = 1",
+    }
+
+
 def _pct(value: float) -> str:
     return (
         "n/a" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{100 * value:.1f} %"
@@ -59,6 +75,7 @@ def _breakdown(
     columns: tuple[str, ...],
     counts: Callable[[dict], list[str]],
     cell: Callable[[dict], str],
+    titles: dict[str, str],
 ) -> list[str]:
     """Markdown lines of a table with one row per entry of the metrics' ``key`` breakdown: the
     entry's name, its ``counts`` (the main method's row), then each method's ``cell``; empty when the
@@ -67,13 +84,13 @@ def _breakdown(
     if not rows:
         return []
     names = list(all_metrics)
-    titles = [METHOD_TITLES.get(n, n).split(",")[0] for n in names]
+    short = [titles.get(n, n).split(",")[0] for n in names]
     lines = [
         f"## {heading}",
         "",
         blurb,
         "",
-        "| " + " | ".join([*columns, *titles]) + " |",
+        "| " + " | ".join([*columns, *short]) + " |",
         "|---|" + "---:|" * (len(columns) - 1 + len(names)),
     ]
     for entry, row in rows.items():
@@ -83,9 +100,9 @@ def _breakdown(
     return lines
 
 
-def by_failure_kind(all_metrics: dict[str, dict]) -> list[str]:
+def by_failure_kind(all_metrics: dict[str, dict], titles: dict[str, str] = METHOD_TITLES) -> list[str]:
     """Markdown lines of the per-failure-kind table: segments, then each method's recall and median
-    lead time (empty when the segments carry no failure kinds)."""
+    lead time (empty when the segments carry no failure kinds); ``titles`` name the methods."""
     return _breakdown(
         all_metrics,
         "by_failure_kind",
@@ -94,10 +111,13 @@ def by_failure_kind(all_metrics: dict[str, dict]) -> list[str]:
         ("failure", "segments"),
         lambda row: [str(row["n"])],
         lambda k: f"{_pct(k.get('recall'))} / {_num(k.get('median_lead_time_s'), ' s')}",
+        titles,
     )
 
 
-def by_group(all_metrics: dict[str, dict], split: str = "group") -> list[str]:
+def by_group(
+    all_metrics: dict[str, dict], split: str = "group", titles: dict[str, str] = METHOD_TITLES
+) -> list[str]:
     """Markdown lines of the per-group table: each group's successes and failures, then each method's
     false-alarm rate on those successes and recall of those failures (empty without groups). With
     ``split="group"`` each group was held out whole; with ``"episode"`` its other episodes trained the
@@ -116,6 +136,7 @@ def by_group(all_metrics: dict[str, dict], split: str = "group") -> list[str]:
         ("group", "successes", "failures"),
         lambda row: [str(row["n_ok"]), str(row["n_failed"])],
         lambda g: f"{_pct(g.get('false_alarm_rate'))} / {_pct(g.get('failure_recall'))}",
+        titles,
     )
 
 
@@ -136,6 +157,7 @@ def write_report(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     all_metrics = evaluation.metrics()
+    titles = method_titles(full_model)
     (out_dir / "metrics.json").write_text(json.dumps(all_metrics, indent=2, allow_nan=True))
     main = evaluation.methods["hmm_detector"]
     m = all_metrics["hmm_detector"]
@@ -206,7 +228,7 @@ def write_report(
     ]
     for name, mm in all_metrics.items():
         lines.append(
-            f"| {METHOD_TITLES.get(name, name)} | {_pct(mm['accuracy'])} | {_pct(mm['balanced_accuracy'])} | "
+            f"| {titles.get(name, name)} | {_pct(mm['accuracy'])} | {_pct(mm['balanced_accuracy'])} | "
             f"{_pct(mm['failure_precision'])} | {_pct(mm['failure_recall'])} | {_num(mm['failure_f1'])} | "
             f"{_pct(mm['false_alarm_rate'])} | {_num(mm['roc_auc'])} | {_num(mm['median_lead_time_s'], ' s')} | "
             f"{_pct(mm['median_earliness'])} |"
@@ -221,8 +243,8 @@ def write_report(
         "The no-HMM detectors vote with their probabilities: with hard votes, some frame of nearly every "
         "segment gets the full vote and the baseline cannot tell segments apart.",
         "",
-        *by_failure_kind(all_metrics),
-        *by_group(all_metrics, evaluation.split),
+        *by_failure_kind(all_metrics, titles),
+        *by_group(all_metrics, evaluation.split, titles),
         "## The model trained on all segments" + (f" of {trained_on}" if evaluation.train_on else ""),
         "",
     ]

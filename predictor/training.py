@@ -293,7 +293,9 @@ class OutcomePredictor(BaseEstimator):
         check_false_alarm_budget(self.false_alarm_budget)
         if self.selection not in SELECTIONS:
             raise ValueError(f"selection: must be one of {SELECTIONS}, got {self.selection!r}")
-        if not isinstance(self.max_states, int) or self.max_states < int(self.onset_window is None):
+        if not isinstance(self.max_states, int) or self.max_states < int(
+            self.use_hmm and self.onset_window is None
+        ):
             raise ValueError(
                 f"max_states: an integer >= 1 (>= 0 with an onset_window), got {self.max_states!r}"
             )
@@ -360,7 +362,9 @@ class OutcomePredictor(BaseEstimator):
 
         self.onset_time_ = float("nan")
         sources: list[tuple[State, list[np.ndarray] | None, int | None, float]] = [
-            (state, gammas, state, self.gamma_floor) for state in candidates if self.max_states > 0
+            (state, gammas, state, self.gamma_floor)
+            for state in candidates
+            if self.max_states > 0 or self.hmm_ is None  # no HMM: its one candidate, no state
         ]  # (state, its posteriors per segment, their column, the floor of a failure frame's weight)
         if self.onset_window is not None:
             window = (

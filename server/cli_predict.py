@@ -79,6 +79,18 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
         "pancake): train detectors on the failures' frames there as one more candidate state",
     )
     parser.add_argument(
+        "--no-time-prior",
+        action="store_true",
+        help="weigh the chosen detectors' votes by their accuracies alone, at every frame (eq. 10 with N = 1)",
+    )
+    parser.add_argument(
+        "--max-states",
+        type=int,
+        default=3,
+        help="at most how many HMM states get detectors (default 3); 0 with --onset-window leaves the "
+        "onset window alone",
+    )
+    parser.add_argument(
         "--false-alarm-budget",
         type=float,
         help="the threshold catching the most failures among those alarming on at most this fraction "
@@ -128,6 +140,8 @@ def _params(args: argparse.Namespace) -> dict:
         "selection": args.selection,
         "elapsed_time": args.elapsed_time,
         "onset_window": args.onset_window,
+        "max_states": args.max_states,
+        "time_prior": not args.no_time_prior,
     }
 
 

@@ -163,19 +163,26 @@ def test_cross_validation_and_report(flip_segments, tmp_path):
         assert (tmp_path / "report" / name).stat().st_size > 1000, name
 
 
-def test_an_onset_window_reaches_the_hmm_rows_and_the_report_not_the_no_hmm_baseline(flip_segments, tmp_path):
-    """The onset window is a candidate of the HMM detector's rows; the no-alignment baseline, which
-    cannot hold it, is the same as without it."""
-    onset = {**FAST, "onset_window": (-0.5, 0.1)}
+def test_an_onset_window_reaches_the_detector_rows_and_the_report_not_the_no_hmm_baseline(
+    flip_segments, tmp_path
+):
+    """The onset window alone is the detector rows' candidate; the no-alignment baseline, which
+    cannot hold it, is the same as without it; the report's rows say what they hold."""
+    onset = {**FAST, "onset_window": (-0.5, 0.1), "max_states": 0}
     ev = cross_validate(flip_segments, onset, n_splits=3)
     plain = cross_validate(flip_segments, FAST, n_splits=3)
     np.testing.assert_array_equal(ev.methods["no_hmm"].episode_score, plain.methods["no_hmm"].episode_score)
-    full = OutcomePredictor(**onset, max_states=0).fit(flip_segments)
-    text = write_report(ev, flip_segments, full, tmp_path / "report", "synthetic").read_text()
-    assert (
-        "chosen states onset (1-based)" in text
-        and "- detectors (state, kind, grouped-CV accuracy): onset tree" in text
+    assert not np.array_equal(
+        ev.methods["hmm_detector"].episode_score, plain.methods["hmm_detector"].episode_score
     )
+    full = OutcomePredictor(**onset).fit(flip_segments)
+    text = write_report(ev, flip_segments, full, tmp_path / "report", "synthetic").read_text()
+    assert "chosen states onset (1-based)" in text
+    assert "- detectors (state, kind, grouped-CV accuracy): onset tree" in text
+    assert "| onset-window detectors, eq. 10 |" in text and "paper's method" not in text
+    assert "| onset-window detectors without the time prior, eq. 10 with N = 1 |" in text
+    header = "| failure | segments | onset-window detectors | onset-window detectors without the time prior |"
+    assert header in text
 
 
 def test_the_episode_split_puts_every_style_in_training(flip_segments, tmp_path):
@@ -271,6 +278,10 @@ def test_cli_train_and_evaluate_on_a_store(flip_episodes, tmp_path, capsys):
     assert model.is_file()
     assert main(["train", *common, "--onset-window=-0.5,0.1", "--out", str(tmp_path / "onset.npz")]) == 0
     assert load_model_card(tmp_path / "onset.npz")["params"]["onset_window"] == [-0.5, 0.1]
+    assert main(["train", *common, "--onset-window=-0.5,0.1", "--max-states", "0", "--out", str(model)]) == 0
+    assert "wrote " in capsys.readouterr().out and load_model_card(model)["states"] == ["onset"]
+    assert main(["train", *common, "--max-states", "0", "--out", str(model)]) == 1
+    assert "max_states: an integer >= 1 (>= 0 with an onset_window), got 0" in capsys.readouterr().err
     for bad in ("0.1,-0.5", "0.1", "a,b"):
         with pytest.raises(SystemExit):
             main(["train", *common, f"--onset-window={bad}"])
