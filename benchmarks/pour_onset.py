@@ -11,12 +11,14 @@ approach. This measures, under the evaluation's grouped split (each player style
    on that frame of the other styles' segments (ROC AUC, and false alarms / recall at p > 0.5);
 3. a window detector: one forest of the served detectors' size trained on the failures' frames
    from 1 s before the pour's start to 0.25 s after it (up to the failure event) against every frame
-   of the successes (the classes weighted equally), run over each held-out segment frame by frame as an online detector (the first
-   frame whose failure probability exceeds the threshold);
-4. with ``--detector``, the same for the online detector of eq. 10 with the packaged pour model's
-   options (``--frame-stride 2 --selection auc --elapsed-time``), side by side: its score's AUC at
-   each offset, and both detectors' recall and median lead at the threshold that alarms on 10 % of
-   the held-out successes. That threshold is read off the held-out scores (a point of the pooled ROC
+   of the successes (the classes weighted equally), run over each held-out segment frame by frame as
+   an online detector (the first frame whose failure probability exceeds the threshold). The
+   predictor's onset window (``OutcomePredictor(onset_window=...)``, the packaged pour model's) trains
+   its detector kinds on the same frames, weighted as a state's, and chooses its threshold in training;
+4. with ``--detector``, the same for the online detector of eq. 10 with the HMM states' detectors and
+   the options the packaged pour model had before it took the onset window's (``--frame-stride 2
+   --selection auc --elapsed-time``), side by side: its score's AUC at each offset, and both
+   detectors' recall and median lead at the threshold that alarms on 10 % of the held-out successes. That threshold is read off the held-out scores (a point of the pooled ROC
    curve), not chosen in training: it compares the detectors' curves, not a deployable rule.
 
 Run: ``python benchmarks/pour_onset.py --dataset pour-large,pour-seed2,pour-seed3 [--detector]``
@@ -41,10 +43,9 @@ from predictor.training import OutcomePredictor
 from server.settings import Settings
 from server.store import Store
 from server.training import stored_episodes
-from sim.episode import EventKind
 
-SERVED_POUR_OPTIONS = {"frame_stride": 2, "selection": "auc", "elapsed_time": True}
-"""The packaged pour model's options (``predictor.defaults.DEFAULT_MODEL_COMMANDS``)."""
+HMM_POUR_OPTIONS = {"frame_stride": 2, "selection": "auc", "elapsed_time": True}
+"""The HMM states' detectors with the options the packaged pour model had before the onset window."""
 
 WINDOW_S = (-1.0, 0.25)
 """The window detector's failure frames, s relative to the pour's start."""
@@ -75,17 +76,14 @@ def load_pours(store_url: str, datasets: list[str]) -> tuple[list[Pour], int]:
         episodes = [e for name in datasets for e in stored_episodes(store, name)]
     finally:
         store.close()
-    by_id = {e.meta.episode_id: e for e in episodes}
     defaults = OutcomePredictor()  # the frames are filtered as the predictor filters them
     pours, left_out = [], 0
     for seg in extract_segments(episodes, "pour", group_key="style", skip_short=True):
-        starts = [e.frame_index for e in by_id[seg.episode_id].events if e.kind is EventKind.POUR_STARTED]
-        start = starts[0] - seg.start_frame if starts else -1
-        if not 0 <= start < seg.n_frames:
+        if seg.onset_frame is None:  # the segment holds no pour start
             left_out += 1
             continue
         raw = segment_features(seg.pos, seg.euler, seg.rate_hz, defaults.window, defaults.polyorder)
-        pours.append(Pour(seg, start, with_elapsed_time(raw, seg.rate_hz)))
+        pours.append(Pour(seg, seg.onset_frame, with_elapsed_time(raw, seg.rate_hz)))
     return pours, left_out
 
 
@@ -136,7 +134,7 @@ def detector_scores(pours: list[Pour], folds) -> list[np.ndarray]:
     scores: list[np.ndarray] = [np.empty(0)] * len(pours)
     for k, (train, test) in enumerate(folds):
         print(f"  detector fold {k + 1}/{len(folds)}", flush=True)
-        model = OutcomePredictor(**SERVED_POUR_OPTIONS).fit([pours[i].segment for i in train])
+        model = OutcomePredictor(**HMM_POUR_OPTIONS).fit([pours[i].segment for i in train])
         for i in test:
             scores[i] = model.score(pours[i].segment) / model.threshold_
     return scores
@@ -210,7 +208,7 @@ def main() -> None:
         f"| window forest ({WINDOW_S[0]:+g} .. {WINDOW_S[1]:+g} s) | {operating_point(pours, window_scores(pours, folds))} |"
     )
     if detector:
-        print(f"| eq. 10, packaged pour options | {operating_point(pours, detector)} |")
+        print(f"| eq. 10, HMM states, earlier packaged pour options | {operating_point(pours, detector)} |")
 
 
 if __name__ == "__main__":

@@ -28,7 +28,8 @@ DEFAULT_MODEL_COMMANDS = {
         "pancake generate --phase pour --seed 2 --dataset pour-seed2 --episodes 320 --workers 2",
         "pancake generate --phase pour --seed 3 --dataset pour-seed3 --episodes 320 --workers 2",
         "pancake train --dataset pour-large,pour-seed2,pour-seed3 --phase pour --frame-stride 2 "
-        "--selection auc --elapsed-time --out predictor/models/pour.npz",
+        "--elapsed-time --onset-window=-1,0.25 --max-states 0 --vote soft --no-time-prior "
+        "--false-alarm-budget 0.1 --out predictor/models/pour.npz",
     ),
     "flip": (
         "pancake generate --phase flip --seed 4 --dataset flip-960 --episodes 960 --workers 2",
@@ -36,9 +37,17 @@ DEFAULT_MODEL_COMMANDS = {
     ),
 }
 """Per segment, the command sequence that makes ``predictor/models/<segment>.npz`` (run from the repository
-root). The pour's model ranks its states by inner-CV AUC and has the elapsed-time feature
-(:class:`predictor.training.OutcomePredictor`'s ``selection`` and ``elapsed_time``): on the pour set's
-grouped cross-validation both did better than the defaults, on the flip set's they did not. Both learn from
+root). The pour's model has the elapsed-time feature (:class:`predictor.training.OutcomePredictor`'s
+``elapsed_time``; on the pour set's grouped cross-validation it did better than the defaults, on the flip
+set's it did not), and its detectors are those of the onset window alone (``onset_window``, ``max_states=0``):
+trained on the failures' frames from 1 s before the cup starts to pour to 0.25 s after, they vote with
+their failure probabilities and accuracies at every frame, without the time prior, against the threshold
+that alarms on at most 10 % of the successes in inner CV. Under the grouped split (``pancake evaluate``
+with the same options, 958 pours, each of the 4 styles held out in turn) it alarmed on 9.2 % of the
+successes, at a median lead of 1.18 s before the failure event, and caught 64.7 % of the failures; the HMM
+states' detectors (``--selection auc --elapsed-time`` and the same budget, the model this one replaced)
+alarmed on 14.3 %, at 0.87 s, and caught 80.6 %. So it meets the goals those missed (at most 10 % false
+alarms at a lead of 1 s or more) and catches fewer failures. Both learn from
 more episodes than one 320-episode set holds, which did better in grouped cross-validation. The pour's
 learns from three such sets pooled (about half an hour each to generate with two workers). On the same test
 folds, the third set took the grouped false alarms from 25 % to 18 %; a fourth (seed 4) changed them by less
