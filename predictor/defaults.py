@@ -47,7 +47,10 @@ with the same options, 958 pours, each of the 4 styles held out in turn) it alar
 successes, at a median lead of 1.18 s before the failure event, and caught 64.7 % of the failures; the HMM
 states' detectors (``--selection auc --elapsed-time`` and the same budget, the model this one replaced)
 alarmed on 14.3 %, at 0.87 s, and caught 80.6 %. So it meets the goals those missed (at most 10 % false
-alarms at a lead of 1 s or more) and catches fewer failures. Both learn from
+alarms at a lead of 1 s or more) and catches fewer failures: its accuracy is 78.1 % against their 83.2 %,
+and 8.7 points below the oracle's (86.8 %). It misses most pours held too long (40 % caught; they are
+decided seconds after the pour starts), and its false alarms differ by style (1.4 % of the careful
+players' successes, 18.4 % of the hasty ones'). Both learn from
 more episodes than one 320-episode set holds, which did better in grouped cross-validation. The pour's
 learns from three such sets pooled (about half an hour each to generate with two workers). On the same test
 folds, the third set took the grouped false alarms from 25 % to 18 %; a fourth (seed 4) changed them by less
