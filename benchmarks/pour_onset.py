@@ -18,8 +18,9 @@ approach. This measures, under the evaluation's grouped split (each player style
 4. with ``--detector``, the same for the online detector of eq. 10 with the HMM states' detectors and
    the options the packaged pour model had before it took the onset window's (``--frame-stride 2
    --selection auc --elapsed-time``), side by side: its score's AUC at each offset, and both
-   detectors' recall and median lead at the threshold that alarms on 10 % of the held-out successes. That threshold is read off the held-out scores (a point of the pooled ROC
-   curve), not chosen in training: it compares the detectors' curves, not a deployable rule.
+   detectors' recall and median lead at the threshold that alarms on 10 % of the held-out successes.
+   That threshold is read off the held-out scores (a point of the pooled ROC curve), not chosen in
+   training: it compares the detectors' curves, not a deployable rule.
 
 Run: ``python benchmarks/pour_onset.py --dataset pour-large,pour-seed2,pour-seed3 [--detector]``
 (about 5 minutes; ``--detector`` adds the predictor's grouped CV, about 20 minutes on 2 cores). The
@@ -39,7 +40,7 @@ from predictor.detectors import DetectorParams, make_detector
 from predictor.evaluation import outer_folds
 from predictor.features import segment_features, with_elapsed_time
 from predictor.segmentation import SegmentRecord, extract_segments
-from predictor.training import OutcomePredictor
+from predictor.training import OutcomePredictor, onset_membership
 from server.settings import Settings
 from server.store import Store
 from server.training import stored_episodes
@@ -56,11 +57,15 @@ FALSE_ALARMS = 0.10
 
 @dataclass
 class Pour:
-    """A pour segment with its frame features ``(n, 19)`` and its pour start (frame of the segment)."""
+    """A pour segment that holds a pour start, with its frame features ``(n, 19)``."""
 
     segment: SegmentRecord
-    start: int
     features: np.ndarray
+
+    @property
+    def start(self) -> int:
+        """The pour start's frame in the segment."""
+        return self.segment.onset_frame
 
     @property
     def learn_until(self) -> int:
@@ -83,7 +88,7 @@ def load_pours(store_url: str, datasets: list[str]) -> tuple[list[Pour], int]:
             left_out += 1
             continue
         raw = segment_features(seg.pos, seg.euler, seg.rate_hz, defaults.window, defaults.polyorder)
-        pours.append(Pour(seg, seg.onset_frame, with_elapsed_time(raw, seg.rate_hz)))
+        pours.append(Pour(seg, with_elapsed_time(raw, seg.rate_hz)))
     return pours, left_out
 
 
@@ -116,10 +121,9 @@ def window_scores(pours: list[Pour], folds) -> list[np.ndarray]:
     for train, test in folds:
         xs, ys = [], []
         for p in (pours[i] for i in train):
-            rate = p.segment.rate_hz
-            lo = max(0, p.start + round(WINDOW_S[0] * rate))
-            hi = min(p.start + round(WINDOW_S[1] * rate) + 1, p.learn_until)
-            frames = p.features[lo:hi] if p.segment.failed else p.features
+            window = tuple(round(s * p.segment.rate_hz) for s in WINDOW_S)
+            in_window = onset_membership(len(p.features), p.start, window)[: p.learn_until, 0] > 0
+            frames = p.features[: p.learn_until][in_window] if p.segment.failed else p.features
             xs.append(frames)
             ys.append(np.full(len(frames), p.segment.failed))
         X, y = np.concatenate(xs), np.concatenate(ys)
@@ -204,9 +208,8 @@ def main() -> None:
 
     print("\n| online detector | AUC of segment maxima | false alarms | recall | median lead |")
     print("|---|---:|---:|---:|---:|")
-    print(
-        f"| window forest ({WINDOW_S[0]:+g} .. {WINDOW_S[1]:+g} s) | {operating_point(pours, window_scores(pours, folds))} |"
-    )
+    window = operating_point(pours, window_scores(pours, folds))
+    print(f"| window forest ({WINDOW_S[0]:+g} .. {WINDOW_S[1]:+g} s) | {window} |")
     if detector:
         print(f"| eq. 10, HMM states, earlier packaged pour options | {operating_point(pours, detector)} |")
 

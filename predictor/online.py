@@ -98,9 +98,9 @@ class DetectorSpec:
     ``mean``/``scale`` ``(18,)`` standardise the features (``(19,)`` with ``elapsed_time``: the
     seconds since the segment's first frame appended, :func:`predictor.features.with_elapsed_time`);
     ``evaluators`` are the frame classifiers with their ``kinds`` and ``states`` (0-based HMM
-    states, :data:`ONSET_STATE` or :data:`NO_STATE`: for reports, the score does not read them); ``acc`` ``(N,)``
-    their accuracies; ``mu`` ``(N,)`` frames and ``sigma`` frames the time prior; ``threshold`` in the
-    score's units (1/frames with the prior).
+    states, :data:`ONSET_STATE` or :data:`NO_STATE`: for reports, the score does not read them);
+    ``acc`` ``(N,)`` their accuracies; ``mu`` ``(N,)`` frames and ``sigma`` frames the time prior;
+    ``threshold`` in the score's units (1/frames with the prior).
     """
 
     phase: str

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import pyarrow as pa
 
+from predictor.segmentation import ONSET_EVENTS
 from sim.episode import (
     EpisodeMeta,
     EpisodeStatus,
@@ -66,8 +67,8 @@ _KEYS = {
 _MEAN_DURATIONS_S = (0.6, 0.7, 0.7, 0.5, 0.6)
 _FAILURE = {Phase.FLIP: FailureKind.PUSHED_OFF, Phase.POUR: FailureKind.SPILLED}
 _FAILURE_EVENT = {Phase.FLIP: EventKind.PANCAKE_OFF_GRIDDLE, Phase.POUR: EventKind.BATTER_SPILLED}
-_ONSET = {Phase.FLIP: (EventKind.BLADE_UNDER_PANCAKE, 3), Phase.POUR: (EventKind.POUR_STARTED, 2)}
-"""Per phase, the onset event and the sub-motion it opens."""
+_ONSET_MOTION = {Phase.FLIP: 3, Phase.POUR: 2}
+"""Per phase, the sub-motion its onset event (:data:`~predictor.segmentation.ONSET_EVENTS`) opens."""
 _BOUNDS = {
     Phase.FLIP: (EventKind.SPATULA_GRASPED, EventKind.SPATULA_RELEASED, HeldObject.SPATULA),
     Phase.POUR: (EventKind.CUP_GRASPED, EventKind.CUP_RELEASED, HeldObject.CUP),
@@ -171,12 +172,11 @@ def make_episode(
             )
         )
     n = len(frames)
-    onset_kind, onset_motion = _ONSET[phase]
-    onset = grasp + 1 + int(n_sub[:onset_motion].sum())
+    onset = grasp + 1 + int(n_sub[: _ONSET_MOTION[phase]].sum())
     events = [
         Event(EventKind.EPISODE_STARTED, 0.0, 0),
         Event(start_kind, grasp / rate_hz, grasp),
-        Event(onset_kind, onset / rate_hz, onset),
+        Event(ONSET_EVENTS[phase], onset / rate_hz, onset),
         Event(end_kind, release / rate_hz, release),
         Event(EventKind.EPISODE_ENDED, (n - 1) / rate_hz, n - 1),
     ]
