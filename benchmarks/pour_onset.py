@@ -13,8 +13,9 @@ approach. This measures, under the evaluation's grouped split (each player style
    from 1 s before the pour's start to 0.25 s after it (up to the failure event) against every frame
    of the successes (the classes weighted equally), run over each held-out segment frame by frame as
    an online detector (the first frame whose failure probability exceeds the threshold). The
-   predictor's onset window (``OutcomePredictor(onset_window=...)``, the packaged pour model's) trains
-   its detector kinds on the same frames, weighted as a state's, and chooses its threshold in training;
+   predictor's onset window (``OutcomePredictor(onset_window=...)``) trains its detector kinds on such
+   frames, weighted as a state's, and chooses its threshold in training; the packaged pour model's
+   window runs on to 6 s after the start, so that it also learns the pours held too long;
 4. with ``--detector``, the same for the online detector of eq. 10 with the HMM states' detectors and
    the options the packaged pour model had before it took the onset window's (``--frame-stride 2
    --selection auc --elapsed-time``), side by side: its score's AUC at each offset, and both

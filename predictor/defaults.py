@@ -28,7 +28,7 @@ DEFAULT_MODEL_COMMANDS = {
         "pancake generate --phase pour --seed 2 --dataset pour-seed2 --episodes 320 --workers 2",
         "pancake generate --phase pour --seed 3 --dataset pour-seed3 --episodes 320 --workers 2",
         "pancake train --dataset pour-large,pour-seed2,pour-seed3 --phase pour --frame-stride 2 "
-        "--elapsed-time --onset-window=-1,0.25 --max-states 0 --vote soft --no-time-prior "
+        "--elapsed-time --onset-window=-1,6 --max-states 0 --detectors forest --vote soft --no-time-prior "
         "--false-alarm-budget 0.1 --out predictor/models/pour.npz",
     ),
     "flip": (
