@@ -39,23 +39,25 @@ DEFAULT_MODEL_COMMANDS = {
 """Per segment, the command sequence that makes ``predictor/models/<segment>.npz`` (run from the repository
 root). The pour's model has the elapsed-time feature (:class:`predictor.training.OutcomePredictor`'s
 ``elapsed_time``; on the pour set's grouped cross-validation it did better than the defaults, on the flip
-set's it did not), and its detectors are those of the onset window alone (``onset_window``, ``max_states=0``):
-trained on the failures' frames from 1 s before the cup starts to pour to 0.25 s after, they vote with
-their failure probabilities and accuracies at every frame, without the time prior, against the threshold
-that alarms on at most 10 % of the successes in inner CV. Under the grouped split (``pancake evaluate``
-with the same options, 958 pours, each of the 4 styles held out in turn) it alarmed on 9.2 % of the
-successes, at a median lead of 1.18 s before the failure event, and caught 64.7 % of the failures; the HMM
-states' detectors (``--selection auc --elapsed-time`` and the same budget, the model this one replaced)
-alarmed on 14.3 %, at 0.87 s, and caught 80.6 %. So it meets the goals those missed (at most 10 % false
-alarms at a lead of 1 s or more) and catches fewer failures: its accuracy is 78.1 % against their 83.2 %,
-and 8.7 points below the oracle's (86.8 %). It misses most pours held too long (40 % caught; they are
-decided seconds after the pour starts), and its false alarms differ by style (1.4 % of the careful
-players' successes, 18.4 % of the hasty ones'). Both learn from
-more episodes than one 320-episode set holds, which did better in grouped cross-validation. The pour's
-learns from three such sets pooled (about half an hour each to generate with two workers). On the same test
-folds, the third set took the grouped false alarms from 25 % to 18 %; a fourth (seed 4) changed them by less
-than a point and lowered the accuracy by 1.5 points. The flip's learns from 960 episodes (a flip episode
-costs a tenth of a pour's). On the 960 flips Weka's J48 no longer beats the scikit-learn tree, as it did on
+set's it did not), and its detector is a forest on the onset window alone (``onset_window``, ``max_states=0``,
+``detector_kinds=("forest",)``): trained on the failures' frames from 1 s before the cup starts to pour to
+6 s after (up to the failure event: past nearly every pour's failure) against every success frame, it votes
+with its failure probability at every frame, without the time prior, against the threshold that alarms on
+at most 10 % of the successes in inner CV. Under the grouped split (``pancake evaluate`` with the same
+options, 958 pours, each of the 4 styles held out in turn) its accuracy is 83.6 %, 3.2 points below the
+oracle's (86.8 %) at the same 10.8 % false alarms; it catches 77.8 % of the failures at a median lead of
+1.38 s before the failure event. The HMM states' detectors (``--selection auc --elapsed-time`` and the same
+budget, the model before the window) were at 83.2 %, alarming on 14.3 % at 0.87 s; the window ending 0.25 s
+after the start, with tree, naive Bayes and forest, at 78.1 %, alarming on 9.2 % at 1.18 s, catching 40 %
+of the pours held too long (68 % now). The three kinds on the 6 s window (the same folds) had the same
+accuracy (83.6 %: 10.4 % false alarms, 77.4 % caught) at a median lead of 1.14 s, and their false alarms
+spread more between the held-out styles (5-15 % against 9.7-12.3 %). The 10.8 % is just over the 10 %
+goal: the threshold chosen on three styles does not hold exactly on the fourth. Both models learn from more
+episodes than one 320-episode set holds, which did better in grouped cross-validation. The pour's learns
+from three such sets pooled (about half an hour each to generate with two workers). On the same test folds,
+the third set took the grouped false alarms from 25 % to 18 %; a fourth (seed 4) changed them by less than
+a point and lowered the accuracy by 1.5 points. The flip's learns from 960 episodes (a flip episode costs a
+tenth of a pour's). On the 960 flips Weka's J48 no longer beats the scikit-learn tree, as it did on
 320-episode sets."""
 
 ALERTING_FLIP = ("clumsy", 644602188)
