@@ -321,7 +321,9 @@ def cross_validate(
                     f"{n_groups} group(s) of those datasets; its inner choices need 2"
                 )
     names = ["hmm_detector"] + (["weka_j48"] if weka_j48 else [])
-    names += ["no_time_prior", "no_hmm", "prefix_loglik", "oracle"] if baselines else []
+    # a model that already votes without the time prior would be fitted twice, to the same row
+    flat_row = ["no_time_prior"] if params.get("time_prior", True) else []
+    names += [*flat_row, "no_hmm", "prefix_loglik", "oracle"] if baselines else []
     results = {name: _empty(name, segments, folds) for name in names}
     notes: list[str] = []
     for k, (train, test) in enumerate(folds):
@@ -334,8 +336,9 @@ def cross_validate(
             _record_fold(results["weka_j48"], OutcomePredictor(**j48_params).fit(train_segs), test, test_segs)
         if not baselines:
             continue
-        flat = OutcomePredictor(**{**params, "time_prior": False}).fit(train_segs)
-        _record_fold(results["no_time_prior"], flat, test, test_segs)
+        if "no_time_prior" in results:
+            flat = OutcomePredictor(**{**params, "time_prior": False}).fit(train_segs)
+            _record_fold(results["no_time_prior"], flat, test, test_segs)
         # without the alignment there is no time prior, and the onset window needs the HMM's company
         plain_params = {**params, "use_hmm": False, "vote": NO_HMM_VOTE, "onset_window": None}
         plain = OutcomePredictor(**plain_params).fit(train_segs)

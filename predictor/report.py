@@ -12,7 +12,7 @@ import numpy as np
 from predictor.evaluation import PAPER_TABLE_I, Evaluation
 from predictor.plots import plot_confusion, plot_lead_times, plot_roc, plot_state_scatter, plot_trajectory
 from predictor.segmentation import SegmentRecord
-from predictor.training import OutcomePredictor, state_name
+from predictor.training import ONSET, OutcomePredictor, state_name
 
 METHOD_TITLES = {
     "hmm_detector": "HMM-aligned detectors, eq. 10 (paper's method)",
@@ -238,9 +238,13 @@ def write_report(
         "Lead time: seconds from the alarm to the failure event (positive = before it); earliness: fraction "
         "of the segment elapsed at the alarm. The oracle reads `meta.player_params` and has no lead time; "
         "with a false-alarm budget its threshold follows the detector's rule (inner grouped CV). "
-        "Without the time prior, the HMM states' detectors vote with their accuracy weights at every "
-        "frame: the row shows what eq. 9's time weight adds. "
-        "The no-HMM detectors vote with their probabilities: with hard votes, some frame of nearly every "
+        + (
+            "Without the time prior, the HMM states' detectors vote with their accuracy weights at every "
+            "frame: the row shows what eq. 9's time weight adds. "
+            if "no_time_prior" in evaluation.methods
+            else "The detectors vote without the time prior already, so no row repeats them without it. "
+        )
+        + "The no-HMM detectors vote with their probabilities: with hard votes, some frame of nearly every "
         "segment gets the full vote and the baseline cannot tell segments apart.",
         "",
         *by_failure_kind(all_metrics, titles),
@@ -254,7 +258,8 @@ def write_report(
             f"- HMM: {full_model.n_states} states, expected durations (frames) "
             f"{', '.join(f'{d:.1f}' for d in full_model.hmm_.expected_durations_[:-1])}, last state absorbing",
             f"- separability per state: {', '.join(f'{v:.2f}' for v in sep)}; chosen states "
-            f"{', '.join(state_name(s) for s in full_model.states_)} (1-based)",
+            f"{', '.join(state_name(s) for s in full_model.states_)}"
+            + (" (1-based)" if any(s != ONSET for s in full_model.states_) else ""),
         ]
     ranked_by = "ROC AUC" if full_model.selection == "auc" else "balanced accuracy"
     lines += [

@@ -170,6 +170,7 @@ def test_an_onset_window_reaches_the_detector_rows_and_the_report_not_the_no_hmm
     cannot hold it, is the same as without it; the report's rows say what they hold."""
     onset = {**FAST, "onset_window": (-0.5, 0.1), "max_states": 0}
     ev = cross_validate(flip_segments, onset, n_splits=3)
+    flat = cross_validate(flip_segments, {**onset, "time_prior": False}, n_splits=3)
     plain = cross_validate(flip_segments, FAST, n_splits=3)
     np.testing.assert_array_equal(ev.methods["no_hmm"].episode_score, plain.methods["no_hmm"].episode_score)
     assert not np.array_equal(
@@ -177,12 +178,18 @@ def test_an_onset_window_reaches_the_detector_rows_and_the_report_not_the_no_hmm
     )
     full = OutcomePredictor(**onset).fit(flip_segments)
     text = write_report(ev, flip_segments, full, tmp_path / "report", "synthetic").read_text()
-    assert "chosen states onset (1-based)" in text
+    assert "chosen states onset\n" in text  # "1-based" is for the HMM's states
     assert "- detectors (state, kind, grouped-CV accuracy): onset tree" in text
     assert "| onset-window detectors, eq. 10 |" in text and "paper's method" not in text
     assert "| onset-window detectors without the time prior, eq. 10 with N = 1 |" in text
     header = "| failure | segments | onset-window detectors | onset-window detectors without the time prior |"
     assert header in text
+    # a model without the time prior is not fitted again for a row that would repeat it
+    assert set(flat.methods) == {"hmm_detector", "no_hmm", "prefix_loglik", "oracle"}
+    flat_full = OutcomePredictor(**onset, time_prior=False).fit(flip_segments)
+    flat_text = write_report(flat, flip_segments, flat_full, tmp_path / "flat", "synthetic").read_text()
+    assert "without the time prior, eq. 10 with N = 1" not in flat_text
+    assert "no row repeats them without it" in flat_text
 
 
 def test_the_episode_split_puts_every_style_in_training(flip_segments, tmp_path):
