@@ -49,11 +49,12 @@ oracle's (86.8 %) at the same 10.8 % false alarms; it catches 77.8 % of the fail
 1.38 s before the failure event. The HMM states' detectors (``--selection auc --elapsed-time`` and the same
 budget, the model before the window) were at 83.2 %, alarming on 14.3 % at 0.87 s; the window ending 0.25 s
 after the start, with tree, naive Bayes and forest, at 78.1 %, alarming on 9.2 % at 1.18 s, catching 40 %
-of the pours held too long (68 % now). The three kinds on the 6 s window (the same folds) had the same
-accuracy (83.6 %: 10.4 % false alarms, 77.4 % caught) at a median lead of 1.14 s, and their false alarms
-spread more between the held-out styles (5-15 % against 9.7-12.3 %). The 10.8 % is just over the 10 %
-goal: the threshold chosen on three styles does not hold exactly on the fourth. Both models learn from more
-episodes than one 320-episode set holds, which did better in grouped cross-validation. The pour's learns
+of the pours held too long (68 % now). The three kinds on the 6 s window (the same command without
+``--detectors forest``) had the same accuracy (83.6 %: 10.4 % false alarms, 77.4 % caught) at a median lead
+of 1.14 s, and their false alarms spread more between the held-out styles (4.8-14.9 % against 9.7-12.3 %).
+The 10.8 % is just over the 10 % goal: the threshold chosen on three styles does not hold exactly on the
+fourth. Both models learn from more episodes than one 320-episode set holds, which did better in grouped
+cross-validation. The pour's learns
 from three such sets pooled (about half an hour each to generate with two workers). On the same test folds,
 the third set took the grouped false alarms from 25 % to 18 %; a fourth (seed 4) changed them by less than
 a point and lowered the accuracy by 1.5 points. The flip's learns from 960 episodes (a flip episode costs a
